@@ -179,10 +179,11 @@ def _atomic_write_json(path, data):
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump(data, f, separators=(",", ":"))
         os.replace(tmp, path)
-    except BaseException:
+    except OSError as err:
+        raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None
+    finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-        raise
 
 
 def write_markers(path, markers):
@@ -211,6 +212,8 @@ def read_tracks(path):
     frames = np.asarray(data["frames"])
     if frames.ndim != 1 or frames.size == 0 or frames.dtype.kind not in "iu":
         raise VidmocapError(f"{path}: 'frames' must be a non-empty list of frame numbers")
+    if np.any(np.diff(frames) <= 0):
+        raise VidmocapError(f"{path}: 'frames' must be increasing, without repeats")
     n = frames.size
     xy = np.empty((n, len(JOINTS), 2))
     conf = np.ones((n, len(JOINTS)))
@@ -227,9 +230,14 @@ def read_tracks(path):
             raise VidmocapError(f"{path}: joint {name!r} has {len(arr)} points for {n} frames")
         xy[:, i] = arr
         if isinstance(entry, dict) and "confidence" in entry:
-            c = np.asarray(entry["confidence"], dtype=np.float64)
+            try:
+                c = np.asarray(entry["confidence"], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise VidmocapError(f"{path}: joint {name!r} has a confidence that is not a number") from None
             if c.shape != (n,):
                 raise VidmocapError(f"{path}: joint {name!r} has {c.size} confidences for {n} frames")
+            if not np.all((c >= 0) & (c <= 1)):
+                raise VidmocapError(f"{path}: joint {name!r} has a confidence outside [0, 1]")
             conf[:, i] = c
     size = _image_size(data, path) if "image_size" in data else (0, 0)
     return Tracks(image_size=size, fps=float(data.get("fps", 30.0)), frames=frames.astype(np.int64),
@@ -255,16 +263,24 @@ def read_skeleton(path):
     data = _load_json(path, "skeleton")
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict) or "camera" not in data:
         raise VidmocapError(f"{path}: not a skeleton file (needs 'frames', 'camera' and 'joints')")
-    frames = np.asarray(data["frames"], dtype=np.int64)
+    try:
+        frames = np.asarray(data["frames"], dtype=np.int64)
+    except (KeyError, TypeError, ValueError):
+        raise VidmocapError(f"{path}: 'frames' must be a list of frame numbers") from None
     xyz = np.empty((frames.size, len(JOINTS), 3))
     for i, name in enumerate(JOINTS):
         if name not in data["joints"]:
             raise VidmocapError(f"{path}: joint {name!r} is missing")
-        arr = np.asarray(data["joints"][name], dtype=np.float64)
+        try:
+            arr = np.asarray(data["joints"][name], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise VidmocapError(f"{path}: joint {name!r} has coordinates that are not numbers") from None
         if arr.shape != (frames.size, 3):
             raise VidmocapError(f"{path}: joint {name!r} has the wrong shape {arr.shape}")
         xyz[:, i] = arr
     cam = data["camera"]
+    if not isinstance(cam, dict) or "focal_px" not in cam or "principal_point" not in cam:
+        raise VidmocapError(f"{path}: 'camera' needs 'focal_px' and 'principal_point'")
     extra = {k: v for k, v in data.items() if k not in ("frames", "units", "camera", "joints")}
     return Skeleton3D(frames=frames, xyz=xyz, focal_px=float(cam["focal_px"]),
                       principal_point=np.asarray(cam["principal_point"], dtype=np.float64),
