@@ -1,0 +1,106 @@
+"""The 3D rows of the benchmark page (issue 3): the reconstruction alone and end to end.
+
+    run_3d(case_dir, tracks_path, gt_tracks_path, out_dir) -> list of row dicts
+    python benchmarks/reconstruction.py CASE_DIR --gt-tracks T.json [--tracks T.json]
+                                        --out-dir D [--height H]
+
+For each source of 2D ("gt-2d": tracks made from gt.json, confidence 1; "tracked": our
+tracker's tracks), solve with the true focal length of gt.json for the paper's method alone and
+with each addition switched on in turn, then with the focal length estimated instead of given.
+Every row names the skeleton.json it scored ("skeleton"), so benchmarks/run.py re-scores it with
+core.metrics and ../shared/bench/score.py. The subject's height is the solver's default 1.75 m
+(the bench's mannequins are shorter: that scale error is part of the numbers).
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if REPO not in sys.path:
+    sys.path.insert(0, REPO)
+
+import numpy as np  # noqa: E402
+
+from core.camera import CameraSpec  # noqa: E402
+from core.errors import VidmocapError  # noqa: E402
+from core.formats import read_tracks, write_skeleton  # noqa: E402
+from core.metrics import score_3d  # noqa: E402
+from core.reconstruct import SolveOptions, solve  # noqa: E402
+from core.skeleton import JOINTS  # noqa: E402
+
+PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False)
+# (variant name, options, focal given?): each row adds one thing to the row before
+VARIANTS = (
+    ("paper", PAPER, True),
+    ("+ P3P seed", dict(PAPER, p3p_seed=True), True),
+    ("+ clip bone lengths", dict(PAPER, p3p_seed=True, clip_lengths=True), True),
+    ("+ clip-wide depth choice", dict(PAPER, p3p_seed=True, clip_lengths=True,
+                                      clip_depth_choice=True), True),
+    ("+ refinement (full)", {}, True),
+    ("full, focal estimated", {}, False),
+)
+
+
+def _truth(case_dir):
+    with open(os.path.join(case_dir, "gt.json"), encoding="utf-8") as f:
+        gt = json.load(f)
+    if "xyz_cam" not in next(iter(gt["joints"].values())):
+        return None, None
+    xyz = np.stack([np.asarray(gt["joints"][j]["xyz_cam"], dtype=np.float64) for j in JOINTS], 1)
+    return xyz, float(gt["camera"]["focal_px"])
+
+
+def run_3d(case_dir, tracks_path, gt_tracks_path, out_dir, *, height_m=1.75, variants=VARIANTS):
+    """Rows {"variant", "source", "mpjpe_mm", "pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm",
+    "bone_spread_mm", "solve_seconds", "focal_px", "skeleton"} for one case; [] without 3D truth."""
+    truth, focal_px = _truth(case_dir)
+    if truth is None:
+        return []
+    rows = []
+    sources = [("gt-2d", gt_tracks_path), ("tracked", tracks_path)]
+    for source, path in sources:
+        if not path or not os.path.exists(path):
+            continue
+        tracks = read_tracks(path)
+        for name, options, focal_given in variants:
+            camera = CameraSpec(focal_px=focal_px) if focal_given else None
+            slug = name.strip("+ ").replace(" ", "-").replace(",", "").replace("(", "").replace(")", "")
+            skeleton_path = os.path.join(out_dir, f"{source}.{slug}.skeleton.json")
+            start = time.perf_counter()
+            try:
+                skeleton = solve(tracks, camera=camera, height_m=height_m,
+                                 options=SolveOptions(**options))
+            except VidmocapError as err:
+                rows.append({"variant": name, "source": source, "error": str(err)})
+                continue
+            seconds = time.perf_counter() - start
+            write_skeleton(skeleton_path, skeleton)
+            scores = score_3d(skeleton.xyz[:len(truth)], truth)
+            rows.append({"variant": name, "source": source,
+                         **{k: round(v, 2) for k, v in scores.items()},
+                         "solve_seconds": round(seconds, 2),
+                         "focal_px": round(float(skeleton.focal_px), 1),
+                         "skeleton": skeleton_path})
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="benchmarks/reconstruction.py",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("case_dir")
+    parser.add_argument("--gt-tracks", required=True, help="tracks.json made from gt.json")
+    parser.add_argument("--tracks", help="our tracker's tracks.json")
+    parser.add_argument("--out-dir", required=True)
+    parser.add_argument("--height", type=float, default=1.75)
+    args = parser.parse_args(argv)
+    os.makedirs(args.out_dir, exist_ok=True)
+    for row in run_3d(args.case_dir, args.tracks, args.gt_tracks, args.out_dir,
+                      height_m=args.height):
+        print(json.dumps(row))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,244 @@
+"""The tracker's benchmark: our tracker against the anchors a user would pick instead.
+
+    python benchmarks/run.py [--clips ../shared/bench/clips] [--out docs/benchmark.md]
+                             [--methods vidmocap,lk,blender-default,blender-tuned] [--skip-3d]
+                             [--only NAME,...] [--work DIR] [--cpu N] [--memory-clip NAME]
+
+For every case folder (clip.mp4 or frames/, markers.json, gt.json) it runs each method from the
+same frame-one markers in its own process pinned to one CPU (benchmarks/worker.py), writes the
+tracks to WORK/CASE/METHOD.tracks.json, scores them with core.metrics and with the reference
+../shared/bench/score.py, and stops with an error if the two disagree beyond score.py's rounding.
+It also writes WORK/CASE/gt.tracks.json (tracks made from gt.json) for the 3D rows "from
+ground-truth 2D", runs benchmarks/reconstruction.py's run_3d when that module exists (unless
+--skip-3d), measures our tracker's memory against clip length, and writes the page --out
+(generated; never edit it by hand).
+
+The 3D hook: ``benchmarks.reconstruction.run_3d(case_dir, tracks_path, gt_tracks_path, out_dir)``
+returns a list of row dicts {"variant", "source" ("gt-2d" or "tracked"), "mpjpe_mm",
+"pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm", "bone_spread_mm", ...}; a row that names the
+skeleton.json it scored under "skeleton" is re-scored here with core.metrics and score.py, and
+the run stops if they disagree with the row. Extra numeric keys become extra columns.
+"""
+
+import argparse
+import datetime
+import importlib.util
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if REPO not in sys.path:
+    sys.path.insert(0, REPO)
+
+from benchmarks import page  # noqa: E402
+from benchmarks.cases import find_cases, load_case, prediction_xy, tracks_from_ground_truth  # noqa: E402
+from benchmarks.sources import write_ping_pong_clip  # noqa: E402
+from core.errors import VidmocapError  # noqa: E402
+from core.formats import read_skeleton, read_tracks, write_tracks  # noqa: E402
+from core.metrics import normalised_errors, score_2d, score_3d  # noqa: E402
+from core.skeleton import JOINTS  # noqa: E402
+
+METHODS = ("vidmocap", "lk", "blender-default", "blender-tuned")
+SCORE_PY = os.path.join(os.path.dirname(REPO), "shared", "bench", "score.py")
+MEMORY_FRAMES = (120, 240, 480)
+
+
+class Disagreement(Exception):
+    """core.metrics and score.py give different numbers for the same files."""
+
+
+def run_score_py(score_py, case_dir, tracks_path, skeleton_path=None):
+    """score.py's metrics (a dict) for a tracks file (and a skeleton file)."""
+    command = [sys.executable, score_py, case_dir, tracks_path]
+    if skeleton_path:
+        command.append(skeleton_path)
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise Disagreement(f"score.py failed on {tracks_path}: {done.stderr.strip() or done.stdout}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _decimals(key):
+    """The decimals score.py rounds each metric to."""
+    if key == "torso_px" or key.endswith("mpjpe_mm"):
+        return 1
+    if key == "accel_mm":
+        return 2
+    return 4
+
+
+def check_agreement(ours, reference, what):
+    """Raise Disagreement unless every score.py metric equals ours up to score.py's rounding."""
+    missing = sorted(set(reference) - set(ours))
+    if missing:
+        raise Disagreement(f"{what}: core.metrics lacks {missing} that score.py reports")
+    for key, value in reference.items():
+        # |ours - score.py| <= half a unit of score.py's last decimal (plus float slack)
+        tolerance = 0.5 * 10 ** -_decimals(key) + 1e-9
+        if abs(ours[key] - value) > tolerance:
+            raise Disagreement(f"{what}: {key} is {ours[key]:.6f} by core.metrics, {value} by score.py")
+
+
+def run_worker(args, cpu):
+    """Run benchmarks/worker.py in a fresh process; returns its JSON result."""
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+        result_path = f.name
+    env = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    command = [sys.executable, "-m", "benchmarks.worker", *args, result_path, "--cpu", str(cpu)]
+    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, check=False)
+    try:
+        if done.returncode != 0:
+            tail = "\n".join(done.stderr.strip().splitlines()[-5:])
+            raise VidmocapError(f"worker {' '.join(args)} failed (exit {done.returncode}):\n{tail}")
+        with open(result_path, encoding="utf-8") as f:
+            return json.load(f)
+    finally:
+        os.unlink(result_path)
+
+
+def score_method(case, method, work, cpu, score_py):
+    """Track one case with one method; returns a row dict (metrics, fps, timings, paths)."""
+    tracks_path = os.path.join(work, case.name, f"{method}.tracks.json")
+    result = run_worker(["track", case.folder, method, tracks_path], cpu)
+    tracks = read_tracks(tracks_path)
+    ours = score_2d(prediction_xy(tracks, case), case.true_xy, case.visible, case.scored)
+    if score_py:
+        check_agreement(ours, run_score_py(score_py, case.folder, tracks_path),
+                        f"{case.name}/{method}")
+    return dict(ours, case=case.name, method=method, tracks=tracks_path, **{
+        k: result[k] for k in ("fps", "fps_cpu", "wall_seconds", "cpu_seconds", "frames_tracked",
+                               "decode_seconds", "cold_seconds") if k in result},
+        pck20_per_joint=per_joint_pck20(tracks, case))
+
+
+def per_joint_pck20(tracks, case):
+    """{joint name: pck20 of that joint} over the scored joints (frames 2..N)."""
+    e = normalised_errors(prediction_xy(tracks, case), case.true_xy, case.scored)
+    return {JOINTS[j]: float(np.mean(row <= 0.2)) for j, row in zip(case.scored, e)}
+
+
+def score_3d_rows(case, rows, score_py):
+    """Check the 3D rows' metrics against core.metrics and score.py where a skeleton file is named."""
+    for row in rows:
+        skeleton_path = row.get("skeleton")
+        if not skeleton_path:
+            continue
+        skeleton = read_skeleton(skeleton_path)
+        ours = score_3d(skeleton.xyz[:len(case.frames)], case.true_xyz)
+        for key in ("mpjpe_mm", "pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm"):
+            if key in row and abs(row[key] - ours[key]) > 0.05 + 1e-9:
+                raise Disagreement(f"{case.name}/3D {row.get('variant')}: run_3d says {key} "
+                                   f"{row[key]}, core.metrics {ours[key]:.3f}")
+        if score_py:
+            reference = run_score_py(score_py, case.folder, row["tracks_path"], skeleton_path)
+            check_agreement(dict(ours, **score_2d(
+                prediction_xy(read_tracks(row["tracks_path"]), case), case.true_xy, case.visible,
+                case.scored)), reference, f"{case.name}/3D {row.get('variant')}")
+    return rows
+
+
+def run_3d(case, tracks_path, gt_tracks_path, work, score_py):
+    """benchmarks.reconstruction.run_3d's rows for one case (its own out_dir under work)."""
+    from benchmarks import reconstruction
+    out_dir = os.path.join(work, case.name, "3d")
+    os.makedirs(out_dir, exist_ok=True)
+    rows = reconstruction.run_3d(case.folder, tracks_path, gt_tracks_path, out_dir)
+    for row in rows:
+        row.setdefault("tracks_path", gt_tracks_path if row.get("source") == "gt-2d" else tracks_path)
+    return [dict(row, case=case.name) for row in score_3d_rows(case, rows, score_py)]
+
+
+def measure_memory(case, work, cpu):
+    """Our tracker's peak memory growth on the first N frames of a ping-pong clip, for each N."""
+    clip = os.path.join(work, f"{case.name}-ping-pong.mp4")
+    write_ping_pong_clip(case.clip_path, clip, max(MEMORY_FRAMES))
+    markers = os.path.join(case.folder, "markers.json")
+    try:
+        return [run_worker(["memory", clip, markers, str(n)], cpu) for n in MEMORY_FRAMES]
+    finally:
+        os.unlink(clip)
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog="benchmarks/run.py", description=__doc__.split("\n")[0])
+    parser.add_argument("--clips", default=os.path.join(os.path.dirname(REPO), "shared", "bench",
+                                                        "clips"))
+    parser.add_argument("--out", default=os.path.join(REPO, "docs", "benchmark.md"))
+    parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--skip-3d", action="store_true")
+    parser.add_argument("--only", help="comma-separated case names to run (default: every case)")
+    parser.add_argument("--work", help="folder for the tracks and results (default: a new one in /tmp)")
+    parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)),
+                        help="the CPU every measurement is pinned to (default: the last one)")
+    parser.add_argument("--memory-clip", default="walk",
+                        help="the case whose clip the memory runs use (needs the vidmocap method)")
+    args = parser.parse_args(argv)
+    args.methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    unknown = [m for m in args.methods if m not in METHODS]
+    if unknown:
+        parser.error(f"unknown method {unknown[0]!r} (methods are: {', '.join(METHODS)})")
+    return args
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    args = parse_args(argv)
+    work = args.work or tempfile.mkdtemp(prefix="vidmocap-bench-")
+    score_py = SCORE_PY if os.path.isfile(SCORE_PY) else None
+    started = datetime.datetime.now(datetime.timezone.utc)
+    load_before = os.getloadavg()
+    folders = find_cases(args.clips)
+    if args.only:
+        wanted = {name.strip() for name in args.only.split(",")}
+        folders = [f for f in folders if os.path.basename(f) in wanted]
+        if not folders:
+            raise VidmocapError(f"{args.clips}: no case named {args.only}")
+    cases = [load_case(folder) for folder in folders]
+    rows, rows_3d, memory = [], [], []
+    for case in cases:
+        os.makedirs(os.path.join(work, case.name), exist_ok=True)
+        gt_tracks_path = os.path.join(work, case.name, "gt.tracks.json")
+        write_tracks(gt_tracks_path, tracks_from_ground_truth(case))
+        for method in args.methods:
+            print(f"benchmark: {case.name}: {method}", file=sys.stderr, flush=True)
+            rows.append(score_method(case, method, work, args.cpu, score_py))
+        has_reconstruction = importlib.util.find_spec("benchmarks.reconstruction") is not None
+        if not args.skip_3d and has_reconstruction and case.true_xyz is not None:
+            print(f"benchmark: {case.name}: 3D", file=sys.stderr, flush=True)
+            tracks_path = (os.path.join(work, case.name, "vidmocap.tracks.json")
+                           if "vidmocap" in args.methods else None)
+            rows_3d.extend(run_3d(case, tracks_path, gt_tracks_path, work, score_py))
+    if "vidmocap" in args.methods:
+        memory_case = next((c for c in cases if c.name == args.memory_clip), None)
+        if memory_case is not None:
+            print(f"benchmark: memory on {memory_case.name}", file=sys.stderr, flush=True)
+            memory = measure_memory(memory_case, work, args.cpu)
+    context = {
+        "command": "python benchmarks/run.py" + "".join(" " + shlex.quote(a) for a in argv),
+        "started": started, "finished": datetime.datetime.now(datetime.timezone.utc),
+        "load_before": load_before, "load_after": os.getloadavg(), "cpu": args.cpu,
+        "nproc": os.cpu_count(), "cpu_model": page.cpu_model(), "python": platform.python_version(),
+        "score_py": score_py, "work": work, "skip_3d": args.skip_3d,
+        "has_reconstruction": importlib.util.find_spec("benchmarks.reconstruction") is not None,
+        "memory_clip": args.memory_clip,
+    }
+    text = page.render(cases, rows, rows_3d, memory, context)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w", encoding="utf-8") as f:
+        f.write(text)
+    print(text)
+    print(f"benchmark: wrote {args.out}; tracks in {work}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except (VidmocapError, Disagreement) as err:
+        sys.exit(f"benchmark: error: {err}")
