@@ -5,6 +5,8 @@ centre of the top-left pixel is (0, 0), so the principal point of a W x H image 
 ((W - 1) / 2, (H - 1) / 2). A camera is a plain dict (see ``look_at_camera``).
 """
 
+import math
+
 import numpy as np
 
 SENSOR_WIDTH_MM = 36.0  # Blender's default sensor width
@@ -73,3 +75,26 @@ def camera_to_json(camera):
         "t_world_to_cam": np.round(camera["t_world_to_cam"], 9).tolist(),
         "world_up": [float(v) for v in camera["world_up"]],
     }
+
+
+def panning_cameras(camera, targets_xy):
+    """One camera per frame turning about the vertical through ``camera``'s eye (a pan).
+
+    camera: a look_at_camera dict (its eye, pitch, focal length and image size are kept);
+    targets_xy: (F, 2) world metres, the point each frame's camera turns to face (yaw only).
+    Returns a list of F look_at_camera dicts.
+    """
+    rotation = camera["R_world_to_cam"]
+    eye = -rotation.T @ camera["t_world_to_cam"]
+    forward = rotation[2]
+    # pitch: the angle of the view direction above the horizontal, kept in every frame
+    pitch = math.atan2(forward[2], math.hypot(forward[0], forward[1]))
+    out = []
+    for target in np.asarray(targets_xy, dtype=np.float64):
+        towards = target - eye[:2]
+        towards /= np.linalg.norm(towards)
+        direction = np.array([math.cos(pitch) * towards[0], math.cos(pitch) * towards[1],
+                              math.sin(pitch)])
+        out.append(look_at_camera(eye, eye + direction, focal_px=camera["focal_px"],
+                                  image_size=camera["image_size"], world_up=camera["world_up"]))
+    return out

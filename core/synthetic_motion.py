@@ -18,6 +18,7 @@ import numpy as np
 from .skeleton import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT
 
 ANKLE_HEIGHT_UNIT = REST_POSE_UNIT["ankle_l"][2]
+GRAVITY_MPS2 = 9.81
 
 
 def rot_x(angle):
@@ -210,4 +211,96 @@ def wave_motion(n_frames, *, fps=30.0, height_m=1.75, arm="right", start_xy=(0.0
     return _stand_on_floor(xyz, height_m)
 
 
-MOTIONS = {"walk": walk_motion, "wave": wave_motion}
+def _run_on_floor(xyz, stance, fps, height_m):
+    """Lift each frame so the stance ankle is at ankle height; fly ballistically in between.
+
+    stance: (F, 2) bool, the left and right foot on the floor. A stance frame gets the offset
+    dz = h_ankle - z_stance_ankle; a flight frame (no foot down) between stance frames a and b
+    gets dz(t) = dz_a + (dz_b - dz_a) (t - t_a) / (t_b - t_a) + g (t - t_a) (t_b - t) / 2, the
+    parabola of free fall (dz'' = -g) through both; no ankle ever goes below ankle height.
+    """
+    ankle_z = xyz[:, [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]], 2]
+    floor_z = ANKLE_HEIGHT_UNIT * height_m
+    down = stance.any(axis=1)
+    on_floor = np.where(stance, ankle_z, np.inf).min(axis=1)
+    dz = np.where(down, floor_z - on_floor, 0.0)
+    t = np.arange(len(xyz)) / float(fps)
+    stance_frames = np.flatnonzero(down)
+    for k in np.flatnonzero(~down):
+        before, after = stance_frames[stance_frames < k], stance_frames[stance_frames > k]
+        if before.size and after.size:
+            a, b = before[-1], after[0]
+            share = (t[k] - t[a]) / (t[b] - t[a])
+            dz[k] = (dz[a] + share * (dz[b] - dz[a])
+                     + 0.5 * GRAVITY_MPS2 * (t[k] - t[a]) * (t[b] - t[k]))
+        elif before.size or after.size:
+            dz[k] = dz[before[-1]] if before.size else dz[after[0]]
+        else:
+            dz[k] = floor_z - ankle_z[k].min()
+    # the feet never sink into the floor: dz >= h_ankle - min(z_ankle_l, z_ankle_r)
+    dz = np.maximum(dz, floor_z - ankle_z.min(axis=1))
+    out = xyz.copy()
+    out[:, :, 2] += dz[:, None]
+    return out
+
+
+def run_motion(n_frames, *, fps=30.0, height_m=1.75, speed_mps=3.0, turn_deg_per_s=0.0,
+               start_xy=(0.0, 0.0), heading_deg=0.0, duty_factor=0.38, seed=None):
+    """A running gait with a flight phase: (n_frames, 16, 3) float64 world joints, metres.
+
+    Each foot is on the floor for ``duty_factor`` (< 0.5) of its stride, centred on the thigh's
+    mid-swing backwards, so twice per stride neither foot touches and the body flies
+    ballistically (see _run_on_floor). Against a walk: more hip flexion, the knee flexed ~40 deg
+    in stance and ~100 deg in swing, the elbows held at ~85 deg with a stronger arm swing, the
+    trunk leaning ~9 deg forwards. Cadence ~2.8 steps/s at 3 m/s for a 1.75 m person. The
+    runner starts at ``start_xy`` facing ``heading_deg`` (0: world -Y), runs at ``speed_mps`` and
+    turns at ``turn_deg_per_s``; ``seed`` (int) varies cadence, amplitudes and phase a little.
+    """
+    if not 0.1 <= duty_factor < 0.5:
+        raise ValueError(f"duty_factor must be in [0.1, 0.5) for a flight phase, not {duty_factor}")
+    rng = None if seed is None else np.random.default_rng(seed)
+    t = np.arange(n_frames) / float(fps)
+    stride_hz = 1.4 * _jitter(rng, 0.06) * (max(speed_mps, 1.0) / 3.0) ** 0.3 \
+        * math.sqrt(1.75 / height_m)
+    phase0 = 0.0 if rng is None else rng.uniform(0.0, 2.0 * math.pi)
+    phase_l = 2.0 * math.pi * stride_hz * t + phase0
+    phase_r = phase_l + math.pi
+    hip_amp = math.radians(30.0) * _jitter(rng, 0.1) * min(1.3, (speed_mps / 3.0) ** 0.5)
+    hip_mean = math.radians(14.0)
+    rot = {}
+    stance = np.zeros((n_frames, 2), dtype=bool)
+    for column, (side, phase) in enumerate((("l", phase_l), ("r", phase_r))):
+        out = 1.0 if side == "l" else -1.0  # abduction sign: the left limb goes to +X
+        # hip flexion peaks at phase pi/2 (foot forward), extension at 3 pi/2 (foot behind)
+        hip_flex = hip_mean + hip_amp * np.sin(phase)
+        # stance: |phase - pi| < duty pi (mod 2 pi), from foot strike to toe-off
+        stance[:, column] = np.cos(phase - math.pi) > math.cos(duty_factor * math.pi)
+        swing_knee = math.radians(92.0) * _jitter(rng, 0.1)
+        knee = (math.radians(12.0) + math.radians(28.0) * _bump(phase, math.pi, 4.0)
+                + swing_knee * _bump(phase, -0.2, 2.0))
+        rot[f"thigh_{side}"] = rot_y(-out * math.radians(2.0)) @ rot_x(-hip_flex)
+        rot[f"shin_{side}"] = rot_x(knee)
+        arm_amp = math.radians(34.0) * _jitter(rng, 0.15)
+        shoulder_flex = math.radians(8.0) - arm_amp * np.sin(phase)
+        elbow_flex = math.radians(85.0) + math.radians(12.0) * np.sin(phase + 0.5)
+        rot[f"upper_arm_{side}"] = rot_y(-out * math.radians(12.0)) @ rot_x(-shoulder_flex)
+        rot[f"forearm_{side}"] = rot_x(-elbow_flex)
+    twist = math.radians(8.0) * np.sin(phase_l)
+    rot["pelvis"] = rot_z(-twist) @ rot_y(math.radians(3.0) * np.sin(2.0 * phase_l + 0.6))
+    lean = math.radians(9.0) * _jitter(rng, 0.3)
+    rot["spine"] = rot_x(lean) @ rot_z(1.5 * twist)
+    rot["neck"] = rot_x(-0.6 * lean)
+    rot["head"] = rot_z(-0.5 * twist)
+    heading = math.radians(heading_deg) + math.radians(turn_deg_per_s) * t
+    dt = 1.0 / float(fps)
+    # the root moves along the facing direction R_z(heading) (0, -1, 0) at speed_mps
+    forward = np.stack([np.sin(heading), -np.cos(heading)], axis=1)
+    travelled = np.cumsum(forward * speed_mps * dt, axis=0) - forward[:1] * speed_mps * dt
+    root = np.zeros((n_frames, 3))
+    root[:, :2] = np.asarray(start_xy, dtype=np.float64) + travelled
+    root[:, 2] = REST_POSE_UNIT["pelvis"][2] * height_m
+    xyz = forward_kinematics(rot, root, heading, height_m=height_m)
+    return _run_on_floor(xyz, stance, fps, height_m)
+
+
+MOTIONS = {"walk": walk_motion, "wave": wave_motion, "run": run_motion}

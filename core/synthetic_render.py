@@ -25,7 +25,8 @@ import numpy as np
 from .errors import VidmocapError
 from .formats import Markers, Tracks, write_markers
 from .skeleton import JOINT_INDEX, JOINTS
-from .synthetic_camera import camera_to_json, look_at_camera, project_camera, world_to_camera
+from .synthetic_camera import (camera_to_json, look_at_camera, panning_cameras, project_camera,
+                               world_to_camera)
 from .synthetic_motion import MOTIONS
 
 # Realistic clothing and skin colours, BGR.
@@ -68,7 +69,9 @@ class SyntheticCase:
 
     folder, clip_path, markers_path, gt_path: str; camera: dict (see look_at_camera);
     frames: (F,) int64 1-based; xy: (F, 16, 2) float64 pixels; visible: (F, 16) bool;
-    xyz_cam, xyz_world: (F, 16, 3) float64 metres; image_size: (W, H); fps: float.
+    xyz_cam, xyz_world: (F, 16, 3) float64 metres; image_size: (W, H); fps: float;
+    cameras: None for a still camera, else a list of every frame's camera (a pan; ``camera`` is
+    frame 1's).
     """
     folder: str
     clip_path: str
@@ -82,6 +85,7 @@ class SyntheticCase:
     xyz_world: np.ndarray
     image_size: tuple
     fps: float
+    cameras: list = None
 
     def truth_tracks(self):
         """The ground-truth 2D joints as Tracks (confidence 1 where visible, 0.5 where hidden)."""
@@ -420,15 +424,19 @@ def _draw_boxes(room, camera, rng, *, subject_distance, radius, wall_distance, e
 
 # ---------------------------------------------------------------- the case
 
-def _place_camera(xyz_world, motion, image_size, rng, focal_px, margin_px):
-    """A level-ish camera that keeps every joint at least ``margin_px`` inside the image."""
+def _place_camera(xyz_world, motion, image_size, rng, focal_px, margin_px, *, pan=False):
+    """A level-ish camera that keeps every joint at least ``margin_px`` inside the image.
+
+    Returns (camera of frame 1, per-frame cameras or None). With ``pan`` the camera turns to
+    follow the pelvis (panning_cameras), so it can stand nearer a subject that travels.
+    """
     w, h = image_size
     pelvis = xyz_world[:, JOINT_INDEX["pelvis"]]
     centre = np.array([pelvis[:, 0].mean(), pelvis[:, 1].mean(), 0.0])
     left = xyz_world[0, JOINT_INDEX["hip_l"]] - xyz_world[0, JOINT_INDEX["hip_r"]]
     # the subject faces left x up = (left_y, -left_x, 0) on the first frame
     facing_dir = np.array([left[1], -left[0]]) / np.hypot(left[0], left[1])
-    if motion == "walk":
+    if motion in ("walk", "run"):
         azimuth = rng.uniform(35, 70) * rng.choice([-1, 1])
     else:
         azimuth = rng.uniform(-30, 30)
@@ -439,17 +447,30 @@ def _place_camera(xyz_world, motion, image_size, rng, focal_px, margin_px):
     eye_height = rng.uniform(1.1, 1.7)
     target = centre + np.array([0.0, 0.0, rng.uniform(0.8, 1.0)])
     extent = np.ptp(pelvis[:, :2], axis=0).max() if len(pelvis) > 1 else 0.0
-    distance = 3.2 + 0.6 * extent
+    distance = 3.2 + (0.0 if pan else 0.6 * extent)
     for _ in range(40):
         eye = centre + to_camera * distance
         eye[2] = eye_height
         camera = look_at_camera(eye, target, focal_px=focal_px, image_size=image_size)
-        xy = project_camera(world_to_camera(xyz_world, camera), camera)
+        cameras = panning_cameras(camera, pelvis[:, :2]) if pan else None
+        xy = _project_per_frame(xyz_world, camera, cameras)
         if (xy[..., 0].min() >= margin_px and xy[..., 0].max() <= w - 1 - margin_px
                 and xy[..., 1].min() >= margin_px and xy[..., 1].max() <= h - 1 - margin_px):
-            return camera, distance
+            return (camera if cameras is None else cameras[0]), cameras
         distance *= 1.08
     raise VidmocapError("synthetic camera: cannot keep the subject inside the image")
+
+
+def _camera_space(xyz_world, camera, cameras):
+    """(F, 16, 3) camera metres: through ``camera``, or frame k through ``cameras[k]``."""
+    if cameras is None:
+        return world_to_camera(xyz_world, camera)
+    return np.stack([world_to_camera(xyz_world[k], c) for k, c in enumerate(cameras)])
+
+
+def _project_per_frame(xyz_world, camera, cameras):
+    """(F, 16, 2) pixels through ``camera``, or frame k through ``cameras[k]``."""
+    return project_camera(_camera_space(xyz_world, camera, cameras), camera)
 
 
 def _gt_json(case, fps, image_size, clip_name, motion):
@@ -460,15 +481,19 @@ def _gt_json(case, fps, image_size, clip_name, motion):
                         "xyz_cam": np.round(case.xyz_cam[:, i], 5).tolist(),
                         "xyz_world": np.round(case.xyz_world[:, i], 5).tolist()}
     camera = camera_to_json(case.camera)
-    camera["moving"] = False
+    camera["moving"] = case.cameras is not None
+    if case.cameras is not None:
+        per_frame = [camera_to_json(c) for c in case.cameras]
+        camera["R_world_to_cam_per_frame"] = [c["R_world_to_cam"] for c in per_frame]
+        camera["t_world_to_cam_per_frame"] = [c["t_world_to_cam"] for c in per_frame]
     return {"clip": clip_name, "source": f"vidmocap synthetic {motion}",
             "image_size": list(image_size), "fps": float(fps),
             "frames": [int(f) for f in case.frames], "camera": camera, "joints": joints}
 
 
-def _occluder_segment(xyz_world, camera, eye):
+def _occluder_segment(xyz_world, eye):
     """A pillar (0.1 m radius, 2.3 m tall) 1 m in front of the subject's mid-clip position, on
-    its line to the camera (0.2 m to the side for a subject that does not travel): the camera
+    its line to the camera (0.2 m to the side for a subject that does not travel): the world
     end-points (a, b) in metres and the radius."""
     pelvis = xyz_world[:, JOINT_INDEX["pelvis"]]
     mid = pelvis[len(pelvis) // 2] * [1.0, 1.0, 0.0]
@@ -477,31 +502,81 @@ def _occluder_segment(xyz_world, camera, eye):
     base = mid + 1.0 * towards
     if np.ptp(pelvis[:, :2], axis=0).max() < 0.3:
         base += 0.2 * np.cross([0.0, 0.0, 1.0], towards)
-    a, b = world_to_camera(np.array([base, base + [0.0, 0.0, 2.3]]), camera)
-    return a, b, 0.1
+    return base, base + [0.0, 0.0, 2.3], 0.1
+
+
+def _intrinsics(camera):
+    """K (3, 3): [[f, 0, cx], [0, f, cy], [0, 0, 1]]."""
+    f = camera["focal_px"]
+    cx, cy = camera["principal_point"]
+    return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+
+
+def _panorama_camera(cameras, *, max_width_factor=4.0):
+    """One wide camera at the pan's eye that sees everything any of ``cameras`` sees.
+
+    It faces the mean view direction with the same pitch and focal length; its image is the
+    bounding box of every camera's image corners seen through it, with the principal point moved
+    to match. A pan too wide for one flat image (over ~110 deg) is an error.
+    """
+    forward = np.mean([c["R_world_to_cam"][2] for c in cameras], axis=0)
+    first = cameras[0]
+    eye = -first["R_world_to_cam"].T @ first["t_world_to_cam"]
+    w, h = first["image_size"]
+    wide = look_at_camera(eye, eye + forward, focal_px=first["focal_px"], image_size=(w, h),
+                          world_up=first["world_up"])
+    corners = np.array([[0.0, 0.0, 1.0], [w - 1.0, 0.0, 1.0], [0.0, h - 1.0, 1.0],
+                        [w - 1.0, h - 1.0, 1.0]])
+    seen = []
+    for camera in cameras:
+        # a corner's ray in world: d = R^T K^-1 (u, v, 1); in the wide camera: R_wide d
+        rays = corners @ np.linalg.inv(_intrinsics(camera)).T @ camera["R_world_to_cam"]
+        rays_wide = rays @ wide["R_world_to_cam"].T
+        if (rays_wide[:, 2] < 0.2 * np.linalg.norm(rays_wide, axis=1)).any():
+            raise VidmocapError("synthetic camera: the pan is too wide for one background image")
+        seen.append(wide["focal_px"] * rays_wide[:, :2] / rays_wide[:, 2:])
+    seen = np.concatenate(seen)
+    lo, hi = np.floor(seen.min(axis=0)) - 2.0, np.ceil(seen.max(axis=0)) + 2.0
+    size = (int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1)
+    if size[0] > max_width_factor * w or size[1] > max_width_factor * h:
+        raise VidmocapError("synthetic camera: the pan is too wide for one background image")
+    wide["image_size"] = size
+    wide["principal_point"] = -lo
+    return wide
+
+
+def _pan_homography(wide, camera):
+    """H (3, 3) from the wide camera's pixels to ``camera``'s: K R R_wide^T K_wide^-1 (a pure
+    rotation about the common eye)."""
+    return (_intrinsics(camera) @ camera["R_world_to_cam"] @ wide["R_world_to_cam"].T
+            @ np.linalg.inv(_intrinsics(wide)))
 
 
 def render_frames(xyz_world, camera, *, seed=0, height_m=1.75, noise_sigma=3.0, lighting=0.08,
-                  fps=30.0, wall_distance=None, occluder=False):
+                  fps=30.0, wall_distance=None, occluder=False, cameras=None):
     """Yield (frame number, (H, W, 3) uint8 BGR image, (16,) bool visible) for each frame.
 
     xyz_world: (F, 16, 3) metres; camera: dict of look_at_camera. ``noise_sigma``: sensor noise,
     grey levels; ``lighting``: relative amplitude of a slow change of brightness; ``occluder``:
     a pillar stands between the camera and the subject's mid-clip position, so a walker passes
-    behind it (the visibility flags record what it hides).
+    behind it (the visibility flags record what it hides); cameras: None for a still camera, or
+    one camera per frame turning about ``camera``'s eye (panning_cameras): the room is then
+    rendered once through a wider camera and turned into every frame's view by a homography.
     """
     rng = np.random.default_rng(seed)
     w, h = camera["image_size"]
     textures = _materials(rng)
-    xyz_cam = world_to_camera(xyz_world, camera)
+    per_frame = cameras if cameras is not None else [camera] * xyz_world.shape[0]
+    xyz_cam = _camera_space(xyz_world, camera, cameras)
     pelvis = xyz_world[:, JOINT_INDEX["pelvis"]]
     spread = float(np.ptp(pelvis[:, :2], axis=0).max()) if len(pelvis) > 1 else 0.0
-    eye = -camera["R_world_to_cam"].T @ camera["t_world_to_cam"]
-    horizontal = camera["R_world_to_cam"][2] * [1.0, 1.0, 0.0]
+    backdrop = camera if cameras is None else _panorama_camera(cameras)
+    eye = -backdrop["R_world_to_cam"].T @ backdrop["t_world_to_cam"]
+    horizontal = backdrop["R_world_to_cam"][2] * [1.0, 1.0, 0.0]
     horizontal /= np.linalg.norm(horizontal)
     subject_distance = float(((pelvis - eye) @ horizontal).mean())
     wall_distance = wall_distance or subject_distance + 0.5 * spread + rng.uniform(2.0, 4.0)
-    room = _render_room(camera, rng, wall_distance=wall_distance,
+    room = _render_room(backdrop, rng, wall_distance=wall_distance,
                         subject_distance=subject_distance, clutter_radius=0.5 * spread)
     noise = rng.normal(0.0, 1.0, (h + 32, w + 32, 3)).astype(np.float32)
     radii = _joint_radii(height_m)
@@ -510,24 +585,31 @@ def render_frames(xyz_world, camera, *, seed=0, height_m=1.75, noise_sigma=3.0, 
     pillar = None
     if occluder:
         pillar_rng = np.random.default_rng([seed, 1])  # leaves the other random choices alone
-        pillar = (_occluder_segment(xyz_world, camera, eye),
+        pillar = (_occluder_segment(xyz_world, eye),
                   _fabric_texture(pillar_rng, pillar_rng.uniform(60, 200, 3), pattern="stripes"))
     for k in range(xyz_world.shape[0]):
+        view = per_frame[k]
         # brightness gain g(t) = 1 + lighting sin(2 pi t / T + phase)
         gain = 1.0 + lighting * math.sin(2 * math.pi * k / (fps * light_period_s) + light_phase)
-        image = room * gain
-        _draw_shadow(image, xyz_world[k], camera, height_m)
+        if cameras is None:
+            image = room * gain
+        else:
+            image = cv2.warpPerspective(room, _pan_homography(backdrop, view), (w, h),
+                                        flags=cv2.INTER_LINEAR,
+                                        borderMode=cv2.BORDER_REPLICATE) * gain
+        _draw_shadow(image, xyz_world[k], view, height_m)
         zbuf = np.full((h, w), np.inf, dtype=np.float32)
         if pillar is not None:
-            (a3, b3, radius), texture = pillar
-            f = camera["focal_px"]
-            seg = (project_camera(a3, camera), project_camera(b3, camera), f * radius / a3[2],
+            (a_world, b_world, radius), texture = pillar
+            a3, b3 = world_to_camera(np.array([a_world, b_world]), view)
+            f = view["focal_px"]
+            seg = (project_camera(a3, view), project_camera(b3, view), f * radius / a3[2],
                    f * radius / b3[2], a3[2], b3[2], radius, radius)
             _draw_capsule(image, zbuf, seg, texture, gain)
         points = _part_segments(xyz_world[k:k + 1], height_m)
-        points_cam = {name: world_to_camera(p[0], camera) for name, p in points.items()}
-        _render_figure(image, zbuf, points_cam, camera, textures, height_m, gain)
-        xy = project_camera(xyz_cam[k], camera)
+        points_cam = {name: world_to_camera(p[0], view) for name, p in points.items()}
+        _render_figure(image, zbuf, points_cam, view, textures, height_m, gain)
+        xy = project_camera(xyz_cam[k], view)
         visible = _visibility(zbuf, xy, xyz_cam[k], radii)
         dy, dx = rng.integers(0, 32, 2)
         image += noise_sigma * noise[dy:dy + h, dx:dx + w]
@@ -563,17 +645,21 @@ def _draw_shadow(image, xyz_world, camera, height_m):
 def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), seed=0, fps=30.0,
                 height_m=1.75, focal_px=None, camera=None, noise_sigma=3.0, lighting=0.08,
                 image_sequence=False, marker_noise_px=0.0, occluder=False, motion_options=None,
-                progress=None):
+                pan=False, progress=None):
     """Render a synthetic case folder in the benchmark's format; returns SyntheticCase.
 
-    out_dir: folder to create (files inside are replaced); motion: "walk" or "wave" (core.synthetic
-    MOTIONS) or an (F, 16, 3) world-joint array in metres; image_size: (W, H) pixels;
+    out_dir: folder to create (files inside are replaced); motion: "walk", "run" or "wave"
+    (core.synthetic MOTIONS) or an (F, 16, 3) world-joint array in metres; image_size: (W, H)
+    pixels;
     focal_px: default 35 mm on a 36 mm sensor (0.972 W); camera: a look_at_camera dict, whose
     image_size then wins (default: placed from ``seed`` so the subject stays inside the image,
-    seen from 35-70 deg off its front for a walk, within 30 deg of it otherwise);
+    seen from 35-70 deg off its front for a walk or a run, within 30 deg of it otherwise);
     image_sequence: write frames/00001.png ... instead of clip.mp4; marker_noise_px: Gaussian
     error of the frame-one markers (an artist's hand); occluder: a pillar the subject passes
     behind (see render_frames); motion_options: extra keywords for the motion function;
+    pan: the camera stays where it is but turns (yaw only) to follow the pelvis in every frame;
+    the case's camera is then frame 1's, ``cameras`` holds every frame's, and gt.json's camera
+    has "moving": true with R_world_to_cam_per_frame / t_world_to_cam_per_frame;
     progress: callable(done, total).
     All random choices (gait variation, camera, clothes, room, noise) follow ``seed``.
     """
@@ -592,9 +678,12 @@ def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), s
     w, h = (int(v) for v in (camera["image_size"] if camera is not None else image_size))
     if camera is None:
         focal = focal_px or 35.0 / 36.0 * w
-        camera, _distance = _place_camera(xyz_world, motion_name, (w, h), rng, focal,
-                                          margin_px=0.06 * h)
-    xyz_cam = world_to_camera(xyz_world, camera)
+        camera, cameras = _place_camera(xyz_world, motion_name, (w, h), rng, focal,
+                                        margin_px=0.06 * h, pan=pan)
+    else:
+        cameras = panning_cameras(camera, xyz_world[:, JOINT_INDEX["pelvis"], :2]) if pan else None
+        camera = camera if cameras is None else cameras[0]
+    xyz_cam = _camera_space(xyz_world, camera, cameras)
     if (xyz_cam[..., 2] <= 0.1).any():
         raise VidmocapError("synthetic camera: joints behind the camera")
     xy = project_camera(xyz_cam, camera)
@@ -614,7 +703,7 @@ def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), s
                 raise VidmocapError(f"{clip_path}: OpenCV cannot write an mp4v movie here")
         for number, image, vis in render_frames(xyz_world, camera, seed=seed + 1, height_m=height_m,
                                                 noise_sigma=noise_sigma, lighting=lighting,
-                                                fps=fps, occluder=occluder):
+                                                fps=fps, occluder=occluder, cameras=cameras):
             visible[number - 1] = vis
             if writer is None:
                 cv2.imwrite(os.path.join(work, "frames", f"{number:05d}.png"), image)
@@ -634,7 +723,7 @@ def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), s
                          gt_path=os.path.join(out_dir, "gt.json"), camera=camera,
                          frames=np.arange(1, n_frames + 1, dtype=np.int64), xy=xy,
                          visible=visible, xyz_cam=xyz_cam, xyz_world=xyz_world,
-                         image_size=(w, h), fps=float(fps))
+                         image_size=(w, h), fps=float(fps), cameras=cameras)
     marked = xy[0] + rng.normal(0.0, marker_noise_px, xy[0].shape) if marker_noise_px else xy[0]
     marked = np.clip(marked, 0.0, [w - 1.0, h - 1.0])
     write_markers(case.markers_path, Markers(image_size=(w, h), frame=1, xy=marked))

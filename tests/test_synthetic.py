@@ -3,6 +3,7 @@
 import json
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -10,7 +11,8 @@ from core.formats import read_markers
 from core.metrics import score_2d
 from core.skeleton import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT, bone_lengths
 from core.synthetic import (look_at_camera, project, project_camera, render_case, render_frames,
-                            walk_motion, wave_motion, world_to_camera)
+                            run_motion, walk_motion, wave_motion, world_to_camera)
+from core.synthetic_motion import ANKLE_HEIGHT_UNIT
 from core.video import open_video
 
 J = JOINT_INDEX
@@ -27,6 +29,8 @@ def _left_axis(xyz):
     lambda n, h: walk_motion(n, height_m=h, seed=4, turn_deg_per_s=25.0),
     lambda n, h: walk_motion(n, height_m=h, speed_mps=1.8),
     lambda n, h: wave_motion(n, height_m=h, seed=2),
+    lambda n, h: run_motion(n, height_m=h, seed=6, turn_deg_per_s=-20.0),
+    lambda n, h: run_motion(n, height_m=h, speed_mps=4.5),
 ])
 def test_bone_lengths_are_constant_and_anatomical(make, height):
     xyz = make(150, height)
@@ -49,8 +53,9 @@ def test_standing_on_the_floor(xyz):
     assert np.all(xyz[:, J["head_top"], 2] <= 1.75 + 0.005)
 
 
-def test_knees_and_elbows_bend_the_anatomical_way():
-    xyz = walk_motion(200, seed=7, turn_deg_per_s=10.0)
+@pytest.mark.parametrize("xyz", [walk_motion(200, seed=7, turn_deg_per_s=10.0),
+                                 run_motion(200, seed=7, turn_deg_per_s=10.0)], ids=["walk", "run"])
+def test_knees_and_elbows_bend_the_anatomical_way(xyz):
     left = _left_axis(xyz)
     for side in ("l", "r"):
         thigh = xyz[:, J[f"knee_{side}"]] - xyz[:, J[f"hip_{side}"]]
@@ -241,3 +246,103 @@ def test_a_pillar_hides_the_walker_for_a_while(tmp_path):
     per_frame = hidden.sum(axis=1)
     assert per_frame[:5].sum() == 0 and per_frame[-5:].sum() == 0
     assert per_frame.max() >= 5  # most of the body is behind it around mid-clip
+
+
+def _angle_deg(a, b):
+    """(F,) degrees between the vectors a and b (F, 3)."""
+    cos = np.einsum("fi,fi->f", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+@pytest.mark.parametrize("seed", [None, 4])
+def test_a_run_has_flight_phases_and_runs_like_a_run(seed):
+    fps, n = 60.0, 180  # 3 s
+    xyz = run_motion(n, fps=fps, seed=seed)
+    ankle_floor = ANKLE_HEIGHT_UNIT * 1.75
+    lowest = xyz[:, [J["ankle_l"], J["ankle_r"]], 2].min(axis=1)
+    assert lowest.min() >= ankle_floor - 1e-9  # never through the floor
+    flying = lowest > ankle_floor + 0.005
+    on_floor = np.isclose(lowest, ankle_floor, atol=1e-9)
+    # both feet off the floor for about a fifth of the time, in separate flights (2 per stride,
+    # ~1.4 strides/s: about 8 in 3 s), and a foot on the floor for most of the rest
+    assert 0.12 < flying.mean() < 0.35 and on_floor.mean() > 0.5
+    flights = np.count_nonzero(np.diff(flying.astype(int)) == 1)
+    assert 6 <= flights <= 10
+    # during a flight the body falls freely: the pelvis's vertical acceleration is about -g
+    z = xyz[:, J["pelvis"], 2]
+    accel = (z[2:] - 2 * z[1:-1] + z[:-2]) * fps ** 2
+    inner = flying[1:-1] & flying[:-2] & flying[2:]
+    assert inner.any() and np.median(accel[inner]) == pytest.approx(-9.81, abs=1.0)
+    # the pelvis bobs by 5-15 cm; it moves forward at 3 m/s
+    assert 0.05 < np.ptp(z) < 0.15
+    travelled = np.linalg.norm(xyz[-1, J["pelvis"], :2] - xyz[0, J["pelvis"], :2])
+    assert travelled == pytest.approx(3.0 * (n - 1) / fps, rel=1e-9)
+    # larger flexion than a walk: knees to ~100 deg in swing, elbows held near 85 deg
+    walk = walk_motion(n, fps=fps, seed=seed)
+    for side in ("l", "r"):
+        def knee(x):
+            return _angle_deg(x[:, J[f"knee_{side}"]] - x[:, J[f"hip_{side}"]],
+                              x[:, J[f"ankle_{side}"]] - x[:, J[f"knee_{side}"]])
+
+        def elbow(x):
+            return _angle_deg(x[:, J[f"elbow_{side}"]] - x[:, J[f"shoulder_{side}"]],
+                              x[:, J[f"wrist_{side}"]] - x[:, J[f"elbow_{side}"]])
+        assert knee(xyz).max() > 85.0 and knee(xyz).max() > knee(walk).max() + 25.0
+        assert 70.0 < np.median(elbow(xyz)) < 100.0 and elbow(walk).max() < 40.0
+    # the trunk leans forward: the pelvis -> neck line tips towards the facing direction
+    left = _left_axis(xyz)
+    forward = np.cross(left, [0.0, 0.0, 1.0])
+    trunk = xyz[:, J["neck"]] - xyz[:, J["pelvis"]]
+    lean = np.degrees(np.arcsin(np.einsum("fi,fi->f", trunk, forward)
+                                / np.linalg.norm(trunk, axis=1)))
+    assert 4.0 < np.mean(lean) < 16.0
+
+
+def test_a_panning_camera_follows_the_runner(tmp_path):
+    case = render_case(tmp_path / "pan", motion="run", n_frames=16, image_size=(240, 135), seed=5,
+                       pan=True)
+    gt = json.load(open(case.gt_path))
+    cam = gt["camera"]
+    assert cam["moving"] is True
+    rotations = np.array(cam["R_world_to_cam_per_frame"])
+    translations = np.array(cam["t_world_to_cam_per_frame"])
+    assert rotations.shape == (16, 3, 3) and translations.shape == (16, 3)
+    np.testing.assert_allclose(cam["R_world_to_cam"], rotations[0])  # the header is frame 1's
+    np.testing.assert_allclose(cam["t_world_to_cam"], translations[0])
+    np.testing.assert_allclose(rotations @ rotations.transpose(0, 2, 1),
+                               np.broadcast_to(np.eye(3), (16, 3, 3)), atol=1e-8)
+    # a pan: the eye -R^T t stays put, the view turns about the vertical (no roll: x_cam level)
+    eyes = -np.einsum("fji,fj->fi", rotations, translations)
+    np.testing.assert_allclose(eyes, np.broadcast_to(eyes[0], eyes.shape), atol=1e-6)
+    np.testing.assert_allclose(rotations[:, 0, 2], 0.0, atol=1e-9)
+    yaw = np.degrees(np.arctan2(rotations[:, 2, 0], rotations[:, 2, 1]))
+    assert abs(yaw[-1] - yaw[0]) > 10.0 and np.all(np.diff(yaw) * np.sign(yaw[-1] - yaw[0]) > 0)
+    for name in JOINTS:
+        entry = gt["joints"][name]
+        xyz_world, xyz_cam = np.array(entry["xyz_world"]), np.array(entry["xyz_cam"])
+        # every frame through its own camera: x_cam = R_k x_world + t_k, u = f X / Z + c
+        np.testing.assert_allclose(xyz_cam, np.einsum("fij,fj->fi", rotations, xyz_world)
+                                   + translations, atol=2e-5)
+        np.testing.assert_allclose(np.array(entry["xy"]), cam["focal_px"] * xyz_cam[:, :2]
+                                   / xyz_cam[:, 2:] + cam["principal_point"], atol=0.05)
+    # the camera turns to face the pelvis: it stays on the image's centre column
+    np.testing.assert_allclose(case.xy[:, J["pelvis"], 0], cam["principal_point"][0], atol=1e-6)
+    # the room stays put in the world: frame 1 turned by the pan's homography matches frame 16
+    # away from the runner
+    images = [image for _n, image, _v in render_frames(case.xyz_world, case.camera, seed=6,
+                                                       cameras=case.cameras, noise_sigma=0.0,
+                                                       lighting=0.0)]
+    k = np.array([[cam["focal_px"], 0, cam["principal_point"][0]],
+                  [0, cam["focal_px"], cam["principal_point"][1]], [0, 0, 1.0]])
+    homography = k @ rotations[-1] @ rotations[0].T @ np.linalg.inv(k)
+    turned = cv2.warpPerspective(images[0], homography, (240, 135))
+    inside = cv2.warpPerspective(np.full((135, 240), 255, np.uint8), homography, (240, 135)) == 255
+    inside = cv2.erode(inside.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    for frame in (0, -1):
+        x0, y0 = np.floor(case.xy[frame].min(axis=0)).astype(int) - 25
+        x1, y1 = np.ceil(case.xy[frame].max(axis=0)).astype(int) + 25
+        inside[max(0, y0):y1, max(0, x0):x1] = False
+    assert inside.mean() > 0.2
+    difference = np.abs(turned.astype(int) - images[-1]).mean(axis=2)[inside]
+    unturned = np.abs(images[0].astype(int) - images[-1]).mean(axis=2)[inside]
+    assert np.median(difference) < 4.0 and np.median(unturned) > 4 * np.median(difference)
