@@ -1,0 +1,277 @@
+"""Foot contact: find when each foot is planted and pin it there, without sliding or sinking.
+
+Works on world joints (F, 16, 3), metres, Z up, before an armature is keyed (or, through
+``leg_cleaner``, on a retargeted rig's legs). Only the knees and ankles move: the hips, the
+pelvis, the trunk and the arms are left as they are.
+
+Detection, per foot, from the ankle path (the skeleton has no toes):
+    height  h(f) = z(f) - z_floor              (z_floor: the planted ankle's height)
+    speed   v(f) = |d(x, y)/dt|                 (central differences of the path smoothed over
+                                                ``smooth_s`` seconds, metres per second)
+    contact starts when h < h_enter and v < v_enter and ends when h > h_exit or v > v_exit
+(hysteresis: the exit thresholds are looser), contacts shorter than ``min_frames`` are
+dropped, and each contact grows over the neighbouring frames that stay below h_exit and move
+less than v_exit towards it (smoothing lags at landing and lift-off). Thresholds are fractions of the leg length L (hip to knee to ankle), so they suit any
+body size; z_floor is the 5th percentile of both ankles' heights unless given.
+
+Clean-up, per contact: the ankle is held at one anchor (the median of its path over the contact,
+never below z_floor, moved to a nearby point the leg reaches from every hip position of the
+contact), blended back to its own path over ``blend_s`` seconds either side; no ankle goes below
+z_floor on any frame. The knee then follows by two-bone inverse kinematics in the
+plane of hip, ankle and the original knee, so thigh and shin keep their lengths:
+    a = (L1^2 - L2^2 + d^2) / (2 d),  r = sqrt(L1^2 - a^2),  knee = hip + a u + r n       (F1)
+with d = |ankle - hip|, u = (ankle - hip) / d and n the unit bend direction. An anchor the leg
+cannot reach (d > L1 + L2) is approached as far as the leg goes.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import VidmocapError
+from .skeleton import JOINT_INDEX
+
+_LEGS = (("hip_l", "knee_l", "ankle_l"), ("hip_r", "knee_r", "ankle_r"))
+
+
+@dataclass
+class FootContactOptions:
+    """Tunables; heights are fractions of the leg length L, speeds are L per second."""
+    height_enter: float = 0.03
+    height_exit: float = 0.05
+    speed_enter: float = 0.30
+    speed_exit: float = 0.60
+    min_frames: int = 3
+    blend_s: float = 0.1
+    smooth_s: float = 0.1
+    floor_percentile: float = 5.0
+
+
+@dataclass
+class FootContact:
+    """Result of a clean-up.
+
+    knees, ankles: (F, 2, 3) float64 world metres, left then right; contact: (F, 2) bool;
+    floor_z: the planted ankle height used, metres; joints: (F, 16, 3) the cleaned joints
+    (None when only legs were given).
+    """
+    knees: np.ndarray
+    ankles: np.ndarray
+    contact: np.ndarray
+    floor_z: float
+    joints: np.ndarray = None
+
+
+def horizontal_speed(path, fps, *, smooth_frames=1):
+    """|d(x, y)/dt| (F,) m/s of a path (F, 3), by central differences (one-sided at the ends)
+    of the path averaged over ``smooth_frames`` frames (a centred box, shrunk at the ends)."""
+    if path.shape[0] < 2:
+        return np.zeros(path.shape[0])
+    xy = path[:, :2]
+    if smooth_frames > 1:
+        kernel = np.ones(smooth_frames)
+        counts = np.convolve(np.ones(len(xy)), kernel, mode="same")
+        xy = np.stack([np.convolve(xy[:, k], kernel, mode="same") / counts for k in range(2)],
+                      axis=1)
+    velocity = np.gradient(xy, axis=0) * float(fps)
+    return np.linalg.norm(velocity, axis=1)
+
+
+def contact_runs(flags):
+    """[(first, last)] inclusive frame ranges where the (F,) bool ``flags`` are True."""
+    padded = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _leg_length(hips, knees, ankles):
+    lengths = (np.linalg.norm(knees - hips, axis=-1) + np.linalg.norm(ankles - knees, axis=-1))
+    leg = float(np.median(lengths))
+    if not np.isfinite(leg) or leg <= 0:
+        raise VidmocapError("foot contact: the legs have no length (hip, knee and ankle coincide)")
+    return leg
+
+
+def detect_contacts(ankles, fps, *, leg_length, floor_z, options=None):
+    """(F, 2) bool: True where the foot (ankle path (F, 2, 3), left and right) is planted."""
+    opts = options or FootContactOptions()
+    n_frames = ankles.shape[0]
+    contact = np.zeros((n_frames, 2), dtype=bool)
+    for side in range(2):
+        height = ankles[:, side, 2] - floor_z
+        speed = horizontal_speed(ankles[:, side], fps,
+                                 smooth_frames=max(1, int(round(opts.smooth_s * fps))))
+        planted = False
+        for f in range(n_frames):
+            if planted:
+                planted = not (height[f] > opts.height_exit * leg_length
+                               or speed[f] > opts.speed_exit * leg_length)
+            else:
+                planted = (height[f] < opts.height_enter * leg_length
+                           and speed[f] < opts.speed_enter * leg_length)
+            contact[f, side] = planted
+        for first, last in contact_runs(contact[:, side]):
+            if last - first + 1 < opts.min_frames:
+                contact[first:last + 1, side] = False
+        # grow each contact over neighbours that stay low and move little towards it (the
+        # smoothed speed lags at the landing and lift-off, where the swing's speed bleeds in)
+        step_speed = np.zeros(n_frames)   # |xy(f + 1) - xy(f)| fps
+        step_speed[:-1] = np.linalg.norm(np.diff(ankles[:, side, :2], axis=0), axis=1) * fps
+        low = height <= opts.height_exit * leg_length
+        slow = opts.speed_exit * leg_length
+        for first, last in contact_runs(contact[:, side]):
+            while first > 0 and low[first - 1] and step_speed[first - 1] <= slow \
+                    and not contact[first - 1, side]:
+                first -= 1
+                contact[first, side] = True
+            while last < n_frames - 1 and low[last + 1] and step_speed[last] <= slow \
+                    and not contact[last + 1, side]:
+                last += 1
+                contact[last, side] = True
+    return contact
+
+
+def reachable_anchor(point, hips, reach, *, iterations=50):
+    """A point near ``point`` (3,) that a leg of length ``reach`` reaches from every hip
+    position of ``hips`` (N, 3), found by alternating projections onto the balls
+    |x - hip| <= reach (the last projection's point when no such point exists)."""
+    x = np.asarray(point, dtype=np.float64).copy()
+    for _ in range(iterations):
+        offsets = x - hips
+        distance = np.linalg.norm(offsets, axis=1)
+        worst = int(np.argmax(distance))
+        if distance[worst] <= reach:
+            break
+        # project onto the ball of the hip that is furthest away
+        x = hips[worst] + offsets[worst] * (reach / distance[worst])
+    return x
+
+
+def _pinned_path(path, contact, floor_z, blend_frames, hips, reach):
+    """The ankle path (F, 3) held at one anchor per contact, blended in and out, above floor.
+
+    The anchor is the median of the contact's path, moved to a nearby point the leg
+    (``reach`` from the hip path (F, 3)) can hold on every frame of the contact.
+    """
+    n_frames = path.shape[0]
+    weight = np.zeros(n_frames)
+    anchor = path.copy()
+    for first, last in contact_runs(contact):
+        point = np.median(path[first:last + 1], axis=0)
+        point[2] = max(point[2], floor_z)
+        point = reachable_anchor(point, hips[first:last + 1], reach)
+        frames = np.arange(max(0, first - blend_frames), min(n_frames, last + blend_frames + 1))
+        # w = 1 inside the contact, falling linearly to 0 over blend_frames on each side
+        distance = np.maximum(first - frames, frames - last).clip(min=0)
+        w = 1.0 - distance / (blend_frames + 1.0)
+        better = w > weight[frames]
+        weight[frames[better]] = w[better]
+        anchor[frames[better]] = point
+    # x' = x + w (anchor - x)
+    out = path + weight[:, None] * (anchor - path)
+    out[:, 2] = np.maximum(out[:, 2], floor_z)
+    return out
+
+
+def two_bone_ik(hips, knees, ankles, targets):
+    """Knees and reachable ankles (each (F, 3)) putting the ankle at ``targets`` by (F1).
+
+    The bend plane and direction are those of the original knee; thigh and shin keep their
+    lengths |knee - hip| and |ankle - knee| frame by frame.
+    """
+    thigh = np.linalg.norm(knees - hips, axis=-1)
+    shin = np.linalg.norm(ankles - knees, axis=-1)
+    reach = targets - hips
+    d = np.linalg.norm(reach, axis=-1)
+    u = reach / np.maximum(d, 1e-12)[:, None]
+    d = np.clip(d, np.abs(thigh - shin) + 1e-9, thigh + shin - 1e-9)
+    # bend direction n: the original knee's offset from the hip-ankle line, made unit
+    bend = knees - hips
+    bend = bend - np.sum(bend * u, axis=-1, keepdims=True) * u
+    norm = np.linalg.norm(bend, axis=-1, keepdims=True)
+    fallback = np.cross(u, np.array([1.0, 0.0, 0.0]))
+    bend = np.where(norm > 1e-9, bend / np.maximum(norm, 1e-12), fallback)
+    # (F1)
+    a = (thigh ** 2 - shin ** 2 + d ** 2) / (2.0 * d)
+    r = np.sqrt(np.clip(thigh ** 2 - a ** 2, 0.0, None))
+    new_knees = hips + a[:, None] * u + r[:, None] * bend
+    new_ankles = hips + d[:, None] * u
+    return new_knees, new_ankles
+
+
+def clean_legs(hips, knees, ankles, fps, *, floor_z=None, options=None):
+    """Pin planted feet. hips, knees, ankles: (F, 2, 3) world metres, left then right.
+
+    Returns FootContact (knees and ankles moved, hips unchanged).
+    """
+    opts = options or FootContactOptions()
+    hips, knees, ankles = (np.asarray(a, dtype=np.float64) for a in (hips, knees, ankles))
+    if hips.ndim != 3 or hips.shape[1:] != (2, 3) or knees.shape != hips.shape \
+            or ankles.shape != hips.shape:
+        raise VidmocapError(f"foot contact: legs must be (frames, 2, 3), not {hips.shape}")
+    if not (np.isfinite(hips).all() and np.isfinite(knees).all() and np.isfinite(ankles).all()):
+        raise VidmocapError("foot contact: the joint paths contain NaN or infinite values")
+    if fps <= 0:
+        raise VidmocapError(f"foot contact: fps must be positive, not {fps}")
+    leg = _leg_length(hips, knees, ankles)
+    if floor_z is None:
+        floor_z = float(np.percentile(ankles[:, :, 2], opts.floor_percentile))
+    contact = detect_contacts(ankles, fps, leg_length=leg, floor_z=floor_z, options=opts)
+    blend_frames = int(round(opts.blend_s * fps))
+    new_knees, new_ankles = knees.copy(), ankles.copy()
+    for side in range(2):
+        # the leg's reach, a hair short of straight so the knee keeps its bend direction
+        reach = 0.999 * float(np.min(np.linalg.norm(knees[:, side] - hips[:, side], axis=-1)
+                                     + np.linalg.norm(ankles[:, side] - knees[:, side], axis=-1)))
+        targets = _pinned_path(ankles[:, side], contact[:, side], floor_z, blend_frames,
+                               hips[:, side], reach)
+        new_knees[:, side], new_ankles[:, side] = two_bone_ik(
+            hips[:, side], knees[:, side], ankles[:, side], targets)
+    return FootContact(knees=new_knees, ankles=new_ankles, contact=contact, floor_z=floor_z)
+
+
+def clean_foot_contact(joints, fps, *, floor_z=None, options=None):
+    """Pin planted feet of world joints (F, 16, 3), metres, Z up; returns FootContact whose
+    ``joints`` is a cleaned copy (only knees and ankles differ)."""
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.ndim != 3 or joints.shape[1:] != (16, 3):
+        raise VidmocapError(f"foot contact: joints must be (frames, 16, 3), not {joints.shape}")
+    idx = np.array([[JOINT_INDEX[name] for name in leg] for leg in _LEGS])  # (2, 3)
+    hips, knees, ankles = (joints[:, idx[:, k]] for k in range(3))
+    result = clean_legs(hips, knees, ankles, fps, floor_z=floor_z, options=options)
+    out = joints.copy()
+    out[:, idx[:, 1]] = result.knees
+    out[:, idx[:, 2]] = result.ankles
+    result.joints = out
+    return result
+
+
+def leg_cleaner(fps, *, floor_z=None, options=None):
+    """A ``legs_cleaner`` for core.retarget.retarget: (hips, knees, ankles) -> (knees, ankles)."""
+    def clean(hips, knees, ankles):
+        result = clean_legs(hips, knees, ankles, fps, floor_z=floor_z, options=options)
+        return result.knees, result.ankles
+    return clean
+
+
+def contact_drift(ankles, contact):
+    """Horizontal drift of each planted foot: for every contact of either foot, the largest
+    distance (m) of the ankle from where it was on the contact's first frame. Returns (N,)."""
+    drifts = []
+    for side in range(2):
+        for first, last in contact_runs(contact[:, side]):
+            xy = ankles[first:last + 1, side, :2]
+            drifts.append(float(np.max(np.linalg.norm(xy - xy[0], axis=1))))
+    return np.array(drifts)
+
+
+def sliding_speed(ankles, contact, fps):
+    """Mean horizontal ankle speed (m/s) between consecutive planted frames of both feet,
+    |xy(f + 1) - xy(f)| fps over the f where the foot is planted on f and f + 1 (0 if none)."""
+    speeds = []
+    for side in range(2):
+        both = contact[:-1, side] & contact[1:, side]
+        steps = np.linalg.norm(np.diff(ankles[:, side, :2], axis=0), axis=1) * float(fps)
+        speeds.append(steps[both])
+    speeds = np.concatenate(speeds)
+    return float(speeds.mean()) if speeds.size else 0.0
