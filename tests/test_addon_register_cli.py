@@ -1,0 +1,140 @@
+"""Registration, the animation shim and the headless command with the bpy module (Blender 5.0.1)."""
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import vidmocap_addon  # noqa: E402
+from vidmocap_addon import anim_compat, cli, pipeline, pose_math  # noqa: E402
+
+
+def test_register_and_unregister_twice():
+    for _round in range(2):
+        vidmocap_addon.register()
+        assert hasattr(bpy.types.MovieClip, "vidmocap")
+        assert hasattr(bpy.types, "VIDMOCAP_PT_main")
+        for name in ("add_joint_markers", "track_joints", "build_skeleton"):
+            assert hasattr(bpy.ops.vidmocap, name)
+        vidmocap_addon.unregister()
+        assert not hasattr(bpy.types.MovieClip, "vidmocap")
+        assert not hasattr(bpy.types, "VIDMOCAP_PT_main")
+
+
+def test_anim_shim_keys_in_bulk_and_never_stacks():
+    pipeline.reset_file()
+    obj = bpy.data.objects.new("keyed", None)
+    bpy.context.scene.collection.objects.link(obj)
+    frames = np.arange(1, 11)
+    for offset in (0.0, 5.0):  # keying twice replaces the first keys
+        action = anim_compat.assign_action(obj, "keyed_action")
+        values = np.column_stack([frames * 0.1 + offset, -frames * 0.2, np.zeros(10)])
+        anim_compat.key_array(obj, action, "location", frames, values, "Object Transforms")
+    assert [a.name for a in bpy.data.actions] == ["keyed_action"]
+    curves = anim_compat.fcurves(action)
+    assert sorted(c.array_index for c in curves) == [0, 1, 2]
+    assert all(len(c.keyframe_points) == 10 for c in curves)
+    bpy.context.scene.frame_set(4)
+    np.testing.assert_allclose(tuple(obj.location), (5.4, -0.8, 0.0), atol=1e-5)
+    if anim_compat.SLOTTED:
+        assert obj.animation_data.action_slot is not None and len(action.slots) == 1
+
+
+def test_pose_rotations_reproduce_a_rotated_rest_pose(rng):
+    """Joints of the rest pose turned by a known rotation give that rotation on the root bone and
+    identity on every other bone (nothing bends)."""
+    from core.skeleton import BONES, JOINT_INDEX, REST_POSE_UNIT
+    from scipy.spatial.transform import Rotation
+    from vidmocap_addon.armature import parent_bones
+    rest = np.array([REST_POSE_UNIT[j] for j in JOINT_INDEX]) * 1.8
+    turn = Rotation.from_rotvec(rng.normal(size=(4, 3)) * 0.7)
+    world = np.einsum("fij,nj->fni", turn.as_matrix(), rest)
+    z_forward = np.array([0.0, -1.0, 0.0])
+    rest_matrices = {}
+    for name, head, tail in BONES:
+        y = pose_math.unit(rest[JOINT_INDEX[tail]] - rest[JOINT_INDEX[head]])
+        x = np.cross(y, z_forward)
+        rest_matrices[name] = np.column_stack([x, y, np.cross(x, y)])
+    q = pose_math.pose_rotations(world, JOINT_INDEX, BONES, parent_bones(), rest_matrices)
+    for name, _head, _tail in BONES:
+        if name == "spine":
+            m = rest_matrices["spine"]
+            expected = pose_math.quaternions_from_matrices(m.T @ turn.as_matrix() @ m)
+            np.testing.assert_allclose(np.abs(np.sum(q[name] * expected, axis=-1)), 1.0, atol=1e-9)
+        else:
+            np.testing.assert_allclose(np.abs(q[name][:, 0]), 1.0, atol=1e-9, err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def addon():
+    vidmocap_addon.register()
+    yield
+    vidmocap_addon.unregister()
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory, addon):
+    synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic missing")
+    pytest.importorskip("core.tracker", reason="core.tracker not written yet")
+    pytest.importorskip("core.reconstruct", reason="core.reconstruct not written yet")
+    folder = tmp_path_factory.mktemp("clips")
+    synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=8, image_size=(256, 144))
+    focal = json.loads((folder / "walk" / "gt.json").read_text())["camera"]["focal_px"]
+    return folder, focal
+
+
+def test_cli_converts_one_clip(generated, tmp_path, capsys):
+    folder, focal = generated
+    import cv2
+    out, sheet = tmp_path / "walk.blend", tmp_path / "sheet.png"
+    code = cli.main(["run", str(folder / "walk" / "clip.mp4"), "--markers",
+                     str(folder / "walk" / "markers.json"), "--out", str(out),
+                     "--sheet", str(sheet), "--focal-px", str(focal)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "1 converted, 0 failed" in text and out.stat().st_size > 0
+    assert "VidMocap_walk" in bpy.data.objects and not list(tmp_path.glob(".tmp-*"))
+    assert cv2.imread(str(sheet)) is not None  # clip frames beside renders (preview_render)
+    assert "VidMocap_walk_preview_camera" in bpy.data.objects
+    assert bpy.context.scene.camera.name == "VidMocap_walk_camera"
+
+
+def test_cli_folder_form_goes_on_after_a_bad_clip(generated, tmp_path, capsys):
+    folder, focal = generated
+    clips = tmp_path / "clips"
+    shutil.copytree(folder / "walk", clips / "good")
+    shutil.copytree(folder / "walk", clips / "bad")
+    markers = json.loads((clips / "bad" / "markers.json").read_text())
+    del markers["joints"]["knee_l"]
+    (clips / "bad" / "markers.json").write_text(json.dumps(markers))
+    code = cli.main(["run", str(clips), "--out-dir", str(tmp_path / "out"),
+                     "--focal-px", str(focal)])
+    text = capsys.readouterr().out
+    assert code == 1, text
+    assert "1 converted, 1 failed" in text and "'knee_l' is missing" in text
+    assert sorted(os.listdir(tmp_path / "out")) == ["good.blend"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "nowhere.mp4", "--markers", "m.json"], "needs --out"),
+    (["run", "nowhere.mp4"], "give --markers"),
+    (["walk"], "invalid choice"),
+])
+def test_cli_bad_command_lines_exit_2(argv, message, capsys):
+    assert cli.main(argv) == 2
+    assert message in capsys.readouterr().out
+
+
+def test_cli_missing_clip_fails_with_one_line(addon, tmp_path, capsys):
+    markers = tmp_path / "m.json"
+    markers.write_text(json.dumps({"image_size": [64, 64], "frame": 1,
+                                   "joints": {j: [10, 10] for j in vidmocap_addon.core_access
+                                              .skeleton_model().JOINTS}}))
+    code = cli.main(["run", str(tmp_path / "nowhere.mp4"), "--markers", str(markers),
+                     "--out", str(tmp_path / "x.blend")])
+    text = capsys.readouterr().out
+    assert code == 1 and "no such clip" in text and not (tmp_path / "x.blend").exists()

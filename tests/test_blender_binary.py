@@ -1,0 +1,135 @@
+"""The extension in a real Blender binary: 4.3 (legacy animation API, Python 3.13) in the chroot.
+
+Builds the Linux zip with scripts/build_extension.py, installs and enables it with
+``blender --command extension install-file``, runs ``blender -b -c vidmocap run`` on a generated
+clip, and reads the .blend back in the same Blender. Also runs the checkout's batch script.
+Skipped when ../shared/tools/blender-chroot or its chroot (/opt/vidmocap-trixie) is absent.
+The extension is removed again at the end, so the chroot's Blender is left as it was.
+"""
+
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+TOOL = REPO.parent / "shared" / "tools" / "blender-chroot"
+CHROOT = pathlib.Path(os.environ.get("VIDMOCAP_CHROOT", "/opt/vidmocap-trixie"))
+
+pytestmark = [
+    pytest.mark.blender_binary,
+    pytest.mark.slow,
+    pytest.mark.skipif(not TOOL.exists() or not (CHROOT / "usr" / "bin" / "blender").exists(),
+                       reason="needs ../shared/tools/blender-chroot and its chroot"),
+]
+synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic (generated clips) missing")
+
+N_FRAMES = 10
+READ_BACK = """
+import bpy, json, sys
+arm = bpy.data.objects["VidMocap_walk"]
+action = arm.animation_data.action
+if hasattr(bpy.types, "ActionSlot"):
+    curves = [c for layer in action.layers for strip in layer.strips
+              for bag in strip.channelbags for c in bag.fcurves]
+else:
+    curves = list(action.fcurves)
+print("READBACK" + json.dumps({
+    "version": list(bpy.app.version),
+    "armatures": [o.name for o in bpy.data.objects if o.type == "ARMATURE"],
+    "actions": [a.name for a in bpy.data.actions],
+    "bones": sorted(b.name for b in arm.data.bones),
+    "curves": len(curves),
+    "key_frames": sorted({int(k.co[0]) for c in curves for k in c.keyframe_points}),
+    "camera": bpy.context.scene.camera.name,
+    "frame_range": [bpy.context.scene.frame_start, bpy.context.scene.frame_end],
+}))
+"""
+
+
+def blender(*args, timeout=600):
+    done = subprocess.run([str(TOOL), "blender", *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout)
+    return done.returncode, done.stdout + done.stderr
+
+
+def read_back(blend):
+    code, out = blender("-b", str(blend), "--python-expr", READ_BACK)
+    line = next((ln for ln in out.splitlines() if ln.startswith("READBACK")), None)
+    assert line is not None, out
+    return json.loads(line[len("READBACK"):])
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory):
+    # under /tmp: the chroot sees /tmp at the same path
+    folder = tmp_path_factory.mktemp("binary")
+    synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=N_FRAMES,
+                          image_size=(256, 144))
+    focal = json.loads((folder / "walk" / "gt.json").read_text())["camera"]["focal_px"]
+    return folder, focal
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    dist = tmp_path_factory.mktemp("dist")
+    build = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "build_extension.py"), "--blender",
+         f"{TOOL} blender", "--platforms", "linux-x64", "--out-dir", str(dist)],
+        cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert build.returncode == 0, build.stdout + build.stderr
+    zips = sorted(dist.glob("vidmocap-*-linux_x64.zip"))
+    assert len(zips) == 1, build.stdout
+    code, out = blender("--command", "extension", "install-file", "-r", "user_default",
+                        "--enable", str(zips[0]))
+    assert code == 0 and "Installed" in out, out
+    yield zips[0]
+    blender("--command", "extension", "remove", "user_default.vidmocap")
+
+
+def test_batch_script_from_the_checkout(case, tmp_path):
+    folder, focal = case
+    out = tmp_path / "walk.blend"
+    code, text = blender("-b", "--python", str(REPO / "scripts" / "vidmocap_batch.py"), "--",
+                         "run", str(folder / "walk" / "clip.mp4"), "--markers",
+                         str(folder / "walk" / "markers.json"), "--out", str(out),
+                         "--focal-px", str(focal))
+    assert code == 0, text
+    assert read_back(out)["key_frames"] == list(range(1, N_FRAMES + 1))
+
+
+def test_installed_extension_converts_a_clip_headless(installed, case, tmp_path):
+    folder, focal = case
+    out = tmp_path / "walk.blend"
+    code, text = blender("-b", "-c", "vidmocap", "run", str(folder / "walk" / "clip.mp4"),
+                         "--markers", str(folder / "walk" / "markers.json"), "--out", str(out),
+                         "--bvh", str(tmp_path / "walk.bvh"),
+                         "--sheet", str(tmp_path / "sheet.png"), "--focal-px", str(focal))
+    assert code == 0, text
+    assert "1 converted, 0 failed" in text
+    assert out.exists() and (tmp_path / "walk.bvh").exists() and (tmp_path / "sheet.png").exists()
+    result = read_back(out)
+    assert result["version"][:2] == [4, 3]
+    assert result["armatures"] == ["VidMocap_walk"] and result["actions"] == ["walk"]
+    assert len(result["bones"]) == 15 and result["curves"] == 3 + 4 * 15
+    assert result["key_frames"] == list(range(1, N_FRAMES + 1))
+    assert result["camera"] == "VidMocap_walk_camera"
+    assert result["frame_range"] == [1, N_FRAMES]
+
+
+def test_installed_command_exits_nonzero_when_a_clip_fails(installed, case, tmp_path):
+    folder, focal = case
+    clips = tmp_path / "clips"
+    shutil.copytree(folder / "walk", clips / "walk")
+    (clips / "broken").mkdir()
+    shutil.copy(folder / "walk" / "markers.json", clips / "broken" / "markers.json")
+    (clips / "broken" / "clip.mp4").write_bytes(b"not a movie")
+    code, text = blender("-b", "-c", "vidmocap", "run", str(clips), "--out-dir",
+                         str(tmp_path / "out"), "--focal-px", str(focal))
+    assert code == 1, text
+    assert "1 converted, 1 failed" in text
+    assert sorted(os.listdir(tmp_path / "out")) == ["walk.blend"]

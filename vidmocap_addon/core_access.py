@@ -1,0 +1,32 @@
+"""Finding the ``core`` package from inside the add-on, installed or not.
+
+Inside the installed extension, ``core`` is a sibling of this package (``bl_ext.<repo>.vidmocap.core``).
+From a checkout (the batch script, the tests with the bpy module) ``vidmocap_addon`` is a top-level
+package and ``core`` is importable as the top-level ``core``. Core modules are imported on first use,
+so the add-on registers (and its buttons explain themselves) even when a core module cannot load.
+"""
+
+import importlib
+
+_PARENT = __package__.rpartition(".")[0]  # "" from a checkout, the extension's package inside it
+CORE_PACKAGE = f"{_PARENT}.core" if _PARENT else "core"
+
+
+def core_module(name=None):
+    """``core`` or ``core.<name>``; raises ``core.errors.VidmocapError`` naming what failed to load."""
+    errors = importlib.import_module(f"{CORE_PACKAGE}.errors")
+    full = CORE_PACKAGE if name is None else f"{CORE_PACKAGE}.{name}"
+    try:
+        return importlib.import_module(full)
+    except ImportError as err:
+        raise errors.VidmocapError(f"cannot load {full} ({err})") from None
+
+
+def vidmocap_error():
+    """The core's error class (``VidmocapError``)."""
+    return importlib.import_module(f"{CORE_PACKAGE}.errors").VidmocapError
+
+
+def skeleton_model():
+    """``core.skeleton`` (JOINTS, BONES, REST_POSE_UNIT, ...)."""
+    return importlib.import_module(f"{CORE_PACKAGE}.skeleton")

@@ -1,0 +1,156 @@
+"""Build Skeleton (solve + armature) and the whole clip -> .blend conversion used headless."""
+
+import os
+
+import bpy
+import numpy as np
+
+from . import armature, clip_data, preview_render, tracking
+from .core_access import core_module, vidmocap_error
+
+SHEET_FRAMES = 4  # clip frames on the --sheet preview
+
+
+def camera_spec(clip):
+    """core CameraSpec from the clip's camera; no focal length when the clip asks to estimate it."""
+    camera = core_module("camera")
+    cam = clip.tracking.camera
+    w, h = clip_data.clip_size(clip)
+    # Blender's principal point in pixels has its origin at the bottom-left corner of the image
+    px, py = cam.principal_point_pixels
+    principal = (px - 0.5, h - py - 0.5)
+    centred = abs(px - w / 2.0) < 1e-3 and abs(py - h / 2.0) < 1e-3
+    spec = camera.CameraSpec(principal_point=None if centred else principal)
+    if not clip.vidmocap.estimate_focal:
+        spec.focal_mm = cam.focal_length
+        spec.sensor_width_mm = cam.sensor_width
+    return spec
+
+
+def solve_clip(clip, *, progress=None):
+    """Reconstruct the tracked joints of ``clip`` in 3D: a core Skeleton3D.
+
+    With Estimate Focal Length on, the estimate is written to the clip's camera (as Blender's own
+    camera solver does) and to ``clip.vidmocap.estimated_focal_mm``.
+    """
+    reconstruct = core_module("reconstruct")
+    tracks = clip_data.read_tracks(clip)
+    if len(tracks.frames) < 2:
+        raise vidmocap_error()(f"clip {clip.name!r}: fewer than two frames have all 16 joint "
+                               "markers (run Track Joints first)")
+    settings = clip.vidmocap
+    skeleton = reconstruct.solve(tracks, camera=camera_spec(clip), height_m=settings.height_m,
+                                 progress=progress)
+    if settings.estimate_focal:
+        cam = clip.tracking.camera
+        # f_mm = f_px * sensor_width_mm / (pixels across the sensor width = the larger side)
+        focal_mm = skeleton.focal_px * cam.sensor_width / max(clip_data.clip_size(clip))
+        settings.estimated_focal_mm = focal_mm
+        cam.focal_length = focal_mm
+    return skeleton
+
+
+def build_skeleton(context, clip, *, progress=None):
+    """Solve and create or update the clip's keyed armature; returns (armature object, Skeleton3D)."""
+    skeleton = solve_clip(clip, progress=progress)
+    obj = armature.build(context, clip, skeleton, height_m=clip.vidmocap.height_m)
+    return obj, skeleton
+
+
+def load_clip(path, name):
+    """A MovieClip for a movie file or an image folder (its first image), named ``name``."""
+    if os.path.isdir(path):
+        video = core_module("video")
+        images = sorted((f for f in os.listdir(path) if f.lower().endswith(video.IMAGE_EXTENSIONS)),
+                        key=video._natural_key)
+        if not images:
+            raise vidmocap_error()(f"{path}: folder holds no images")
+        path = os.path.join(path, images[0])
+    if not os.path.exists(path):
+        raise vidmocap_error()(f"{path}: no such clip")
+    try:
+        clip = bpy.data.movieclips.load(os.path.abspath(path))
+    except RuntimeError as err:
+        raise vidmocap_error()(f"{path}: Blender cannot open it ({err})") from None
+    if clip.size[0] <= 0 or clip.size[1] <= 0:
+        raise vidmocap_error()(f"{path}: Blender cannot read its frames")
+    clip.name = name
+    return clip
+
+
+def reset_file():
+    """Empty the open file of objects and data the conversion creates (one clip per .blend)."""
+    for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.armatures, bpy.data.cameras,
+                       bpy.data.lights, bpy.data.materials, bpy.data.actions, bpy.data.movieclips):
+        bpy.data.batch_remove(list(collection))
+
+
+def save_blend(path):
+    """Save the open file as ``path`` atomically (a temporary file renamed into place)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    tmp = os.path.join(folder, f".tmp-{os.getpid()}-{os.path.basename(path)}")
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=True)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=None,
+            sheet_path=None, keyframes_path=None, height_m=None, focal_mm=None, sensor_mm=None,
+            focal_px=None, progress=None):
+    """One clip + its frame-one markers -> a .blend with the keyed armature (and a BVH, and a
+    sheet PNG of clip frames beside renders from a second camera: preview_render).
+
+    Returns a summary dict: {"frames": n, "focal_px": f, "disabled": k}. Raises VidmocapError for
+    bad input, before anything is written.
+    """
+    formats = core_module("formats")
+    bvh = core_module("bvh") if bvh_path else None  # fail before any work, not after the .blend
+    markers = formats.read_markers(markers_path)
+    keyframes = formats.read_keyframes(keyframes_path) if keyframes_path else {}
+    reset_file()
+    name = name or os.path.splitext(os.path.basename(os.path.normpath(clip_path)))[0]
+    clip = load_clip(clip_path, name)
+    size = clip_data.clip_size(clip)
+    if tuple(markers.image_size) != size:
+        raise vidmocap_error()(f"{markers_path}: image_size {markers.image_size[0]}x"
+                               f"{markers.image_size[1]} does not match the clip's "
+                               f"{size[0]}x{size[1]}")
+    for frame, points in keyframes.items():
+        formats.check_inside(points, size, keyframes_path, frame)
+    settings = clip.vidmocap
+    if height_m is not None:
+        settings.height_m = height_m
+    if focal_px is not None or focal_mm is not None:
+        settings.estimate_focal = False
+        cam = clip.tracking.camera
+        if sensor_mm is not None:
+            cam.sensor_width = sensor_mm
+        # f_mm = f_px * sensor_width_mm / (pixels across the sensor width = the larger side)
+        cam.focal_length = (focal_mm if focal_mm is not None
+                            else focal_px * cam.sensor_width / max(size))
+    clip_data.place_markers(clip, markers.frame - clip.frame_offset, markers.xy)
+    for frame, points in keyframes.items():
+        _place_keyframe(clip, frame - clip.frame_offset, points)
+    _frames, disabled = tracking.track_through(clip, progress=progress)
+    obj, skeleton = build_skeleton(context, clip)
+    if sheet_path:
+        preview_render.render_preview(context.scene, obj, clip_data.video_path(clip), sheet_path,
+                                      frames=SHEET_FRAMES)
+    save_blend(out_blend)
+    if bvh_path:
+        bvh.write_bvh(bvh_path, skeleton, fps=float(clip.fps or 30.0))
+    return {"frames": int(len(skeleton.frames)), "focal_px": float(skeleton.focal_px),
+            "disabled": int(disabled)}
+
+
+def _place_keyframe(clip, clip_frame, points):
+    """Keyed markers for a subset of joints {joint: (x, y) pixels} on one clip frame."""
+    tracks = clip_data.joint_tracks(clip)
+    size = clip_data.clip_size(clip)
+    for joint, xy in points.items():
+        co = clip_data.co_from_pixels(np.asarray(xy, dtype=np.float64), size)
+        tracks[joint].markers.insert_frame(clip_frame, co=tuple(co)).is_keyed = True

@@ -1,0 +1,38 @@
+"""Per-clip settings and state, stored on the clip itself (``clip.vidmocap``) so they save with it."""
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+
+class VIDMOCAP_PG_clip(bpy.types.PropertyGroup):
+    """Settings of one clip. The camera itself is the clip's own ``tracking.camera``."""
+
+    height_m: FloatProperty(
+        name="Subject Height", description="Standing height of the person in the clip",
+        default=1.75, min=0.5, max=2.5, unit='LENGTH', precision=3)
+    estimate_focal: BoolProperty(
+        name="Estimate Focal Length",
+        description="Estimate the focal length from the clip (bone lengths that stay constant); "
+                    "off: use the clip camera's focal length and sensor width",
+        default=True)
+    lost_below: FloatProperty(
+        name="Disable Below", description="Tracked markers whose confidence is below this are "
+                                          "written disabled (the tracker lost the joint there)",
+        default=0.3, min=0.0, max=1.0)
+    # The last tracking run: {"frames": [clip frames], "confidence": [[16 floats] per frame],
+    # "keyframes": {clip frame: {joint: [x, y]}}} (JSON). Written by Track Joints only.
+    track_state: StringProperty(options={'HIDDEN'})
+    track_revision: IntProperty(options={'HIDDEN'})
+    status: StringProperty(name="Status", options={'SKIP_SAVE'})
+    estimated_focal_mm: FloatProperty(name="Estimated Focal Length", unit='CAMERA', default=0.0)
+
+
+CLASSES = (VIDMOCAP_PG_clip,)
+
+
+def after_register():
+    bpy.types.MovieClip.vidmocap = PointerProperty(type=VIDMOCAP_PG_clip)
+
+
+def before_unregister():
+    del bpy.types.MovieClip.vidmocap
