@@ -15,10 +15,9 @@ Recognised naming schemes, tried in this order:
 """
 
 import json
-import os
 import re
-import tempfile
 
+from .atomic import write_json
 from .errors import VidmocapError
 from .skeleton import BONES
 
@@ -181,20 +180,7 @@ def save_preset(path, mapping):
         raise VidmocapError(f"{path}: unknown slot {unknown[0]!r}")
     data = {"format": PRESET_FORMAT, "version": PRESET_VERSION,
             "mapping": {slot: str(mapping.get(slot, "")) for slot in SLOTS}}
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=folder)
-    except OSError as err:
-        raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_json(path, data, indent=1)
 
 
 def load_preset(path):

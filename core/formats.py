@@ -14,12 +14,11 @@ into place), so a failure never leaves half a file behind.
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .atomic import write_json
 from .errors import VidmocapError
 from .skeleton import JOINTS
 
@@ -168,26 +167,8 @@ def read_keyframes(path):
     return out
 
 
-def _atomic_write_json(path, data):
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=folder)
-    except OSError as err:
-        raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, separators=(",", ":"))
-        os.replace(tmp, path)
-    except OSError as err:
-        raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def write_markers(path, markers):
-    _atomic_write_json(path, {"image_size": list(markers.image_size), "frame": int(markers.frame),
+    write_json(path, {"image_size": list(markers.image_size), "frame": int(markers.frame),
                               "joints": markers.as_dict()})
 
 
@@ -201,7 +182,7 @@ def tracks_to_dict(tracks):
 
 
 def write_tracks(path, tracks):
-    _atomic_write_json(path, tracks_to_dict(tracks))
+    write_json(path, tracks_to_dict(tracks))
 
 
 def read_tracks(path):
@@ -255,7 +236,7 @@ def skeleton_to_dict(skeleton):
 
 
 def write_skeleton(path, skeleton):
-    _atomic_write_json(path, skeleton_to_dict(skeleton))
+    write_json(path, skeleton_to_dict(skeleton))
 
 
 def read_skeleton(path):

@@ -6,12 +6,11 @@ the ground truth) is drawn as thin magenta lines under the tracks. Frames are st
 clip: the overlay movie never holds more than one frame, the contact sheet only its tiles.
 """
 
-import os
-import tempfile
 
 import cv2
 import numpy as np
 
+from .atomic import atomic_output, write_bytes
 from .errors import VidmocapError
 from .skeleton import BONES, JOINT_INDEX, JOINTS
 from .video import VideoSource, open_video
@@ -107,18 +106,6 @@ def _tracked_frames(source, tracks):
             yield row_of[number], number, image
 
 
-def _temporary_beside(path, suffix):
-    """An empty temporary file in the folder of ``path`` (created if needed), for atomic writes."""
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
-    except OSError as err:
-        raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None
-    os.close(fd)
-    return tmp
-
-
 def write_overlay_video(source, tracks, path, *, reference=None, fps=None, progress=None):
     """Write an mp4 of the clip's frames with the tracked skeleton drawn on them.
 
@@ -129,25 +116,21 @@ def write_overlay_video(source, tracks, path, *, reference=None, fps=None, progr
     """
     source = _as_source(source)
     total = len(tracks.frames)
-    tmp = _temporary_beside(path, ".mp4")
-    writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), float(fps or source.fps),
-                             tuple(source.size))
-    try:
-        if not writer.isOpened():
-            raise VidmocapError(f"{path}: OpenCV cannot write an mp4v movie here")
-        for done, (row, number, image) in enumerate(_tracked_frames(source, tracks), start=1):
-            draw_skeleton(image, tracks.xy[row], tracks.confidence[row],
-                          reference=None if reference is None else reference[row])
-            _label(image, f"frame {number}", scale=max(0.5, source.size[1] / 1080.0))
-            writer.write(image)
-            if progress:
-                progress(done, total)
-        writer.release()
-        os.replace(tmp, path)
-    finally:
-        writer.release()
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_output(path, ".mp4") as tmp:
+        writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), float(fps or source.fps),
+                                 tuple(source.size))
+        try:
+            if not writer.isOpened():
+                raise VidmocapError(f"{path}: OpenCV cannot write an mp4v movie here")
+            for done, (row, number, image) in enumerate(_tracked_frames(source, tracks), start=1):
+                draw_skeleton(image, tracks.xy[row], tracks.confidence[row],
+                              reference=None if reference is None else reference[row])
+                _label(image, f"frame {number}", scale=max(0.5, source.size[1] / 1080.0))
+                writer.write(image)
+                if progress:
+                    progress(done, total)
+        finally:
+            writer.release()
 
 
 def contact_sheet_frames(frames, n):
@@ -217,15 +200,13 @@ def write_contact_sheet(source, tracks, path, *, n=12, columns=4, tile_width=320
         r, c = divmod(k, columns)
         y, x = 4 + r * (tile_height + 4), 4 + c * (tile_width + 4)
         sheet[y:y + tile_height, x:x + tile_width] = tile
-    ok, data = cv2.imencode(".png", sheet)
-    if not ok:
-        raise VidmocapError(f"{path}: cannot encode the contact sheet")
-    tmp = _temporary_beside(path, ".png")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data.tobytes())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    write_png(path, sheet, "contact sheet")
     return sorted(chosen)
+
+
+def write_png(path, image, what):
+    """Encode (H, W, 3) uint8 BGR ``image`` as PNG and write it to ``path`` atomically."""
+    ok, data = cv2.imencode(".png", image)
+    if not ok:
+        raise VidmocapError(f"{path}: cannot encode the {what}")
+    write_bytes(path, data.tobytes())

@@ -7,13 +7,12 @@ between the pairs of a row; every image is scaled to fit its tile with its aspec
 (letterboxed), and images with an alpha channel are laid over the sheet's background.
 """
 
-import os
 
 import cv2
 import numpy as np
 
 from .errors import VidmocapError
-from .overlay import _label, _temporary_beside
+from .overlay import _label, write_png
 
 GAP_PX = 4
 BACKGROUND_BGR = (32, 32, 32)
@@ -131,15 +130,5 @@ def compose_side_by_side(pairs, out_png, *, labels, tile_size=None, pairs_per_ro
         if index % pairs_per_row:  # a bar before every pair but the first of its row
             x, y = tile_origin(index, 0, (w, h), pairs_per_row=pairs_per_row)
             sheet[y:y + h, x - 2 * GAP_PX:x - GAP_PX] = PAIR_BAR_BGR
-    ok, data = cv2.imencode(".png", sheet)
-    if not ok:
-        raise VidmocapError(f"{out_png}: cannot encode the preview sheet")
-    tmp = _temporary_beside(out_png, ".png")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data.tobytes())
-        os.replace(tmp, out_png)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    write_png(out_png, sheet, "preview sheet")
     return sheet.shape[1], sheet.shape[0]

@@ -361,7 +361,6 @@ def retarget(joints, rest, rig, mapping, *, in_place=False, legs_cleaner=None):
     """
     joints = np.asarray(joints, dtype=np.float64)
     rest = np.asarray(rest, dtype=np.float64)
-    deltas = joint_deltas(joints, rest)
     missing = [m for m in mapping.values() if m and m not in rig.names]
     if missing:
         raise VidmocapError(f"bone mapping: the target has no bone {missing[0]!r}")

@@ -1,6 +1,5 @@
 """Shared fixtures: paths, and skips for what a machine may lack (bpy, the Blender binary)."""
 
-import os
 import pathlib
 
 import pytest
