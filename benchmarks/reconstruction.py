@@ -67,7 +67,7 @@ def run_3d(case_dir, tracks_path, gt_tracks_path, out_dir, *, height_m=1.75, var
         tracks = read_tracks(path)
         for name, options, focal_given in variants:
             camera = CameraSpec(focal_px=focal_px) if focal_given else None
-            slug = name.strip("+ ").replace(" ", "-").replace(",", "").replace("(", "").replace(")", "")
+            slug = "".join(c for c in name.strip("+ ").replace(" ", "-") if c not in ",()")
             skeleton_path = os.path.join(out_dir, f"{source}.{slug}.skeleton.json")
             start = time.perf_counter()
             try:

@@ -1,0 +1,120 @@
+"""Centre to fringe with the depth ambiguity decided over the whole clip (paper section 4).
+
+A joint lies on its pixel's viewing ray at its bone's length from its (known) parent: the
+intersection of a ray and a sphere, two points (the bone pointing towards or away from the
+camera), or none when the ray misses the sphere (then the sphere's point closest to the ray).
+The paper takes the joints one by one; here the two-way choices of a group of joints (a limb:
+elbow and wrist; the pelvis with the hips; ...) are decided together over all frames by dynamic
+programming (Viterbi) on the state (choice at t-1, choice at t): the cost adds joint limits and
+body shape per frame (weighted by the 2D track's confidence) and the joints' acceleration from
+frame to frame, so the path through a crossing (the bone perpendicular to the ray, where both
+choices meet) is the one that keeps moving the same way.
+"""
+
+import itertools
+
+import numpy as np
+
+
+def ray_sphere(rays, centres, length):
+    """Points on unit rays from the camera centre at ``length`` from ``centres``.
+
+    rays (F, 3) unit, centres (F, 3) metres, length float metres. Returns (F, 2, 3): the near and
+    the far intersection; where the ray misses (or only meets the sphere behind the camera) both
+    are the sphere's point closest to the ray.
+    """
+    # |lambda r - c|^2 = L^2  ->  lambda = r.c -+ sqrt((r.c)^2 - |c|^2 + L^2)
+    along = np.einsum("fi,fi->f", rays, centres)
+    disc = along ** 2 - np.einsum("fi,fi->f", centres, centres) + length ** 2
+    root = np.sqrt(np.maximum(disc, 0.0))
+    near = along - root
+    far = along + root
+    near = np.where(near > 0.0, near, far)
+    out = np.stack([near[:, None] * rays, far[:, None] * rays], axis=1)
+    # a miss: the point of the sphere nearest to the ray is c + L (p - c) / |p - c|, p = (r.c) r
+    miss = (disc < 0.0) | (far <= 0.0)
+    if miss.any():
+        closest = np.maximum(along[miss], 0.0)[:, None] * rays[miss]
+        offset = closest - centres[miss]
+        norm = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-12)
+        point = centres[miss] + length * offset / norm
+        out[miss] = point[:, None, :]
+    return out
+
+
+def group_states(rays, anchors, chain, lengths):
+    """Positions of a group's joints under each combination of near/far choices.
+
+    rays: {joint: (F, 3) unit rays}; anchors: {joint: (F, 3)} known joints; chain: list of
+    (joint, parent) with each parent an anchor or earlier in the chain; lengths: {joint: bone
+    length m}. Returns (F, S, K, 3) positions, S = 2**K states (bit k of a state: joint k far).
+    """
+    count = len(chain)
+    frames = next(iter(rays.values())).shape[0]
+    states = list(itertools.product((0, 1), repeat=count))
+    out = np.empty((frames, len(states), count, 3))
+    for s, choice in enumerate(states):
+        known = dict(anchors)
+        for k, (joint, parent) in enumerate(chain):
+            known[joint] = ray_sphere(rays[joint], known[parent], lengths[joint])[:, choice[k]]
+            out[:, s, k] = known[joint]
+    return out
+
+
+def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None):
+    """The least-cost path of states over frames.
+
+    positions (F, S, K, 3) m; unary (F, S) costs; origin (F, 3) or None: positions are taken
+    relative to it (the group's anchor), so the body's travel does not count as acceleration.
+    Path cost: sum of unary + sum_t |X_t - 2 X_(t-1) + X_(t-2)|^2 / accel_sigma_m^2 over the
+    group's joints, + the same for first differences at the first step. Returns ((F,) int
+    states, float cost of that path).
+    """
+    frames, count = unary.shape
+    rel = positions if origin is None else positions - origin[:, None, None, :]
+    if frames == 1:
+        return np.array([int(np.argmin(unary[0]))]), float(np.min(unary[0]))
+    # pair state (a, b) = (state at t-1, state at t); cost[a, b] of the best path ending there
+    step = rel[1][None, :] - rel[0][:, None]  # (S_prev, S, K, 3)
+    cost = unary[0][:, None] + unary[1][None, :] + (step ** 2).sum(axis=(2, 3)) / (
+        4.0 * accel_sigma_m ** 2)
+    back = np.zeros((frames, count, count), dtype=np.int64)
+    for t in range(2, frames):
+        # acceleration for (c, a, b): X_t[b] - 2 X_(t-1)[a] + X_(t-2)[c]
+        acc = (rel[t][None, None, :] - 2.0 * rel[t - 1][None, :, None]
+               + rel[t - 2][:, None, None])
+        total = cost[:, :, None] + (acc ** 2).sum(axis=(3, 4)) / accel_sigma_m ** 2  # (c, a, b)
+        back[t] = np.argmin(total, axis=0)
+        cost = np.min(total, axis=0) + unary[t][None, :]
+    a, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    path = np.empty(frames, dtype=np.int64)
+    path[-1], path[-2] = b, a
+    for t in range(frames - 1, 1, -1):
+        path[t - 2] = back[t][path[t - 1], path[t]]
+    return path, float(cost[a, b])
+
+
+def greedy_path(positions, origin=None):
+    """The paper's frame-by-frame choice: each frame the state nearest to the previous frame's
+    choice (first frame: every joint on its near intersection). Returns (F,) int states."""
+    rel = positions if origin is None else positions - origin[:, None, None, :]
+    path = np.zeros(len(positions), dtype=np.int64)
+    for t in range(1, len(positions)):
+        distance = ((rel[t] - rel[t - 1][path[t - 1]]) ** 2).sum(axis=(1, 2))
+        path[t] = int(np.argmin(distance))
+    return path
+
+
+def bend_sine(a, b, c, axis):
+    """Signed sine of the bend at b of the chain a-b-c about ``axis`` (all (F, 3)): (F,)."""
+    first, second = b - a, c - b
+    cross = np.cross(first, second)
+    norm = np.linalg.norm(first, axis=1) * np.linalg.norm(second, axis=1)
+    return np.einsum("fi,fi->f", cross, axis) / np.maximum(norm, 1e-12)
+
+
+def alignment_cost(vectors, reference):
+    """1 - cos of the angle between (F, S, 3) vectors and (F, 3) reference directions: (F, S)."""
+    dot = np.einsum("fsi,fi->fs", vectors, reference)
+    norm = np.linalg.norm(vectors, axis=2) * np.linalg.norm(reference, axis=1)[:, None]
+    return 1.0 - dot / np.maximum(norm, 1e-12)

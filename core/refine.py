@@ -1,0 +1,189 @@
+"""The final refinement over the whole clip: one sparse robust least-squares problem.
+
+Unknowns: every joint on every frame (F x 16 x 3, camera space metres) and, optionally, one
+log-scale per bone (left and right share theirs). Residuals, each divided by its scale:
+- reprojection  sqrt(c) (project(X) - xy) / SIGMA_PX        (c: the track's confidence)
+- bone length   (|X_head - X_tail| - L_bone) / SIGMA_LENGTH_M  on every frame, for the 15 bones
+                and the key triangle's shoulder-to-shoulder side
+- smooth motion (X[t+1] - 2 X[t] + X[t-1]) / SIGMA_ACCEL_M      every joint and coordinate
+- lengths       log(L / L_start) / SIGMA_PROPORTION per bone, and the standing height they add up
+                to minus the subject's height, / SIGMA_STATURE_M (fixes the scale)
+scipy.optimize.least_squares (trust region reflective, "soft_l1" robust loss) with the
+analytic Jacobian as a sparse matrix; depths are bounded in front of the camera.
+"""
+
+import numpy as np
+import scipy.sparse
+from scipy.optimize import least_squares
+
+from .reconstruct import STATURE_REST_FRACTION
+from .skeleton import BONES, JOINT_INDEX, JOINTS
+
+SIGMA_PX = 2.0
+SIGMA_LENGTH_M = 0.005
+SIGMA_ACCEL_M = 0.03
+SIGMA_PROPORTION = 0.15
+SIGMA_STATURE_M = 0.002
+ROBUST_SCALE = 3.0
+MIN_DEPTH_M = 0.1
+# inner iterations of the trust-region subproblem (LSMR): the problem is large and stiff, a
+# capped inexact step keeps a 300-frame clip within seconds
+LSMR_ITERATIONS = 20
+
+# The rigid links: the 15 bones and the key triangle's shoulder-to-shoulder side.
+LINKS = tuple(BONES) + (("shoulder_width", "shoulder_l", "shoulder_r"),)
+BONE_HEAD = np.array([JOINT_INDEX[head] for _n, head, _t in LINKS])
+BONE_TAIL = np.array([JOINT_INDEX[tail] for _n, _h, tail in LINKS])
+
+
+def _without_side(name):
+    return name[:-2] if name[-2:] in ("_l", "_r") else name
+
+
+# one length parameter per link, shared by left and right: link -> parameter index
+_UNIQUE = list(dict.fromkeys(_without_side(name) for name, _h, _t in LINKS))
+BONE_PARAM = np.array([_UNIQUE.index(_without_side(name)) for name, _h, _t in LINKS])
+# d stature / d L_bone: 1 for head, neck, spine; 1/2 for each thigh and shin (core.reconstruct)
+STATURE_WEIGHT = np.array([1.0 if n in ("head", "neck", "spine") else
+                           0.5 if n[:-2] in ("thigh", "shin") else 0.0 for n, _h, _t in LINKS])
+
+
+class ClipProblem:
+    """Residuals and their sparse Jacobian for F frames; see the module docstring."""
+
+    def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
+                 free_lengths):
+        self.frames = len(xy)
+        self.xy = xy
+        self.weight = np.sqrt(np.clip(confidence, 0.0, 1.0)) / SIGMA_PX
+        self.focal = focal_px
+        self.principal_point = np.asarray(principal_point, dtype=np.float64)
+        self.start = np.array([start_lengths[n] for n, _h, _t in LINKS])
+        self.height = height_m
+        self.free_lengths = free_lengths
+        self.n_points = self.frames * len(JOINTS) * 3
+        self.n_params = self.n_points + (len(_UNIQUE) if free_lengths else 0)
+        self._build_structure()
+
+    def point_index(self, t, j, c):
+        return (t * len(JOINTS) + j) * 3 + c
+
+    def _build_structure(self):
+        f, j_count = self.frames, len(JOINTS)
+        t = np.arange(f)
+        rows, cols = [], []
+        # reprojection: row (t, j, k) depends on x, y, z of (t, j)
+        tj = np.stack(np.meshgrid(t, np.arange(j_count), indexing="ij"), -1).reshape(-1, 2)
+        base = 2 * (tj[:, 0] * j_count + tj[:, 1])
+        self.n_reproj = 2 * f * j_count
+        for k in range(2):
+            for c in range(3):
+                rows.append(base + k)
+                cols.append(self.point_index(tj[:, 0], tj[:, 1], c))
+        # bone length: row (t, b) depends on both joints' xyz (and the bone's length parameter)
+        b_count = len(LINKS)
+        tb = np.stack(np.meshgrid(t, np.arange(b_count), indexing="ij"), -1).reshape(-1, 2)
+        bone_rows = self.n_reproj + tb[:, 0] * b_count + tb[:, 1]
+        for joints in (BONE_HEAD, BONE_TAIL):
+            for c in range(3):
+                rows.append(bone_rows)
+                cols.append(self.point_index(tb[:, 0], joints[tb[:, 1]], c))
+        if self.free_lengths:
+            rows.append(bone_rows)
+            cols.append(self.n_points + BONE_PARAM[tb[:, 1]])
+        self.tb = tb
+        self.n_bone = f * b_count
+        # acceleration: row (t, j, c), t = 1 .. F-2, depends on (t-1, t, t+1) of (j, c)
+        start = self.n_reproj + self.n_bone
+        inner = np.arange(1, f - 1)
+        tjc = np.stack(np.meshgrid(inner, np.arange(j_count), np.arange(3), indexing="ij"),
+                       -1).reshape(-1, 3)
+        self.n_accel = len(tjc)
+        accel_rows = start + np.arange(self.n_accel)
+        for shift in (-1, 0, 1):
+            rows.append(accel_rows)
+            cols.append(self.point_index(tjc[:, 0] + shift, tjc[:, 1], tjc[:, 2]))
+        start += self.n_accel
+        self.n_rows = start
+        if self.free_lengths:
+            u = len(_UNIQUE)
+            rows.append(start + np.arange(u))
+            cols.append(self.n_points + np.arange(u))
+            rows.append(np.full(u, start + u))
+            cols.append(self.n_points + np.arange(u))
+            self.n_rows = start + u + 1
+        self.rows = np.concatenate(rows)
+        self.cols = np.concatenate(cols)
+
+    def unpack(self, params):
+        xyz = params[:self.n_points].reshape(self.frames, len(JOINTS), 3)
+        if self.free_lengths:
+            lengths = self.start * np.exp(params[self.n_points:][BONE_PARAM])
+        else:
+            lengths = self.start
+        return xyz, lengths
+
+    def residuals(self, params):
+        xyz, lengths = self.unpack(params)
+        z = xyz[..., 2:3]
+        # u = f X / Z + c
+        reproj = (self.focal * xyz[..., :2] / z + self.principal_point - self.xy) \
+            * self.weight[..., None]
+        vec = xyz[:, BONE_HEAD] - xyz[:, BONE_TAIL]
+        bone = (np.linalg.norm(vec, axis=2) - lengths) / SIGMA_LENGTH_M
+        # second differences X[t+1] - 2 X[t] + X[t-1]
+        accel = (xyz[2:] - 2.0 * xyz[1:-1] + xyz[:-2]) / SIGMA_ACCEL_M
+        parts = [reproj.ravel(), bone.ravel(), accel.ravel()]
+        if self.free_lengths:
+            log_scale = params[self.n_points:]
+            stature = (STATURE_WEIGHT * lengths).sum() + STATURE_REST_FRACTION * self.height
+            parts += [log_scale / SIGMA_PROPORTION,
+                      np.array([(stature - self.height) / SIGMA_STATURE_M])]
+        return np.concatenate(parts)
+
+    def jacobian(self, params):
+        xyz, lengths = self.unpack(params)
+        x, y, z = xyz[..., 0].ravel(), xyz[..., 1].ravel(), xyz[..., 2].ravel()
+        w = self.weight.ravel()
+        f = self.focal
+        zero = np.zeros_like(x)
+        # d(f X / Z)/dX = f / Z, d/dZ = -f X / Z^2 (same for Y); order: k, then c
+        values = [w * f / z, zero, -w * f * x / z ** 2,
+                  zero, w * f / z, -w * f * y / z ** 2]
+        vec = xyz[:, BONE_HEAD] - xyz[:, BONE_TAIL]
+        unit = vec / np.maximum(np.linalg.norm(vec, axis=2, keepdims=True), 1e-12)
+        unit = unit.reshape(-1, 3) / SIGMA_LENGTH_M
+        values += [unit[:, 0], unit[:, 1], unit[:, 2], -unit[:, 0], -unit[:, 1], -unit[:, 2]]
+        if self.free_lengths:
+            values.append(-lengths[self.tb[:, 1]] / SIGMA_LENGTH_M)
+        ones = np.full(self.n_accel, 1.0 / SIGMA_ACCEL_M)
+        values += [ones, -2.0 * ones, ones]
+        if self.free_lengths:
+            values.append(np.full(len(_UNIQUE), 1.0 / SIGMA_PROPORTION))
+            # d stature / d log_scale_u = sum over bones of u of weight * length
+            per_param = np.bincount(BONE_PARAM, weights=STATURE_WEIGHT * lengths,
+                                    minlength=len(_UNIQUE))
+            values.append(per_param / SIGMA_STATURE_M)
+        return scipy.sparse.csr_matrix((np.concatenate(values), (self.rows, self.cols)),
+                                       shape=(self.n_rows, self.n_params))
+
+
+def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
+                free_lengths=True, max_evaluations=30):
+    """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16).
+
+    lengths: {bone: m}, the starting bone lengths. Returns (xyz (F, 16, 3), {bone: m}).
+    """
+    problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
+                          free_lengths)
+    start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
+    lower = np.full(problem.n_params, -np.inf)
+    lower[2:problem.n_points:3] = MIN_DEPTH_M
+    start[2:problem.n_points:3] = np.maximum(start[2:problem.n_points:3], 1.01 * MIN_DEPTH_M)
+    result = least_squares(problem.residuals, start, jac=problem.jacobian,
+                           bounds=(lower, np.full(problem.n_params, np.inf)),
+                           loss="soft_l1", f_scale=ROBUST_SCALE, method="trf",
+                           tr_solver="lsmr", tr_options={"maxiter": LSMR_ITERATIONS},
+                           x_scale="jac", max_nfev=max_evaluations)
+    refined, refined_lengths = problem.unpack(result.x)
+    return refined.copy(), {name: float(v) for (name, _h, _t), v in zip(LINKS, refined_lengths)}

@@ -1,0 +1,125 @@
+"""core.reconstruct.solve on synthetic walks seen by a known camera (core.synthetic)."""
+
+import numpy as np
+import pytest
+
+from core.camera import CameraSpec
+from core.errors import VidmocapError
+from core.formats import Tracks
+from core.metrics import score_3d
+from core.reconstruct import SolveOptions, solve
+from core.skeleton import BONES, JOINT_INDEX
+from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
+
+FOCAL = 900.0
+SIZE = (960, 540)
+
+
+def _walk_clip(frames=60, heading_deg=0.0, seed=3):
+    world = walk_motion(frames, fps=30.0, height_m=1.75, speed_mps=1.0, heading_deg=heading_deg,
+                        seed=seed)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=FOCAL, image_size=SIZE)
+    xy = project(world, camera)
+    tracks = Tracks(SIZE, 30.0, np.arange(1, frames + 1), xy, np.ones((frames, 16)))
+    return tracks, world_to_camera(world, camera)
+
+
+@pytest.fixture(scope="module")
+def walk():
+    tracks, truth = _walk_clip()
+    return tracks, truth, solve(tracks, camera=CameraSpec(focal_px=FOCAL), height_m=1.75)
+
+
+def test_walk_is_recovered(walk):
+    tracks, truth, skeleton = walk
+    scores = score_3d(skeleton.xyz, truth)
+    assert scores["mpjpe_mm"] < 60.0
+    assert scores["pa_mpjpe_mm"] < 60.0
+    assert scores["abs_mpjpe_mm"] < 90.0
+    assert skeleton.focal_px == FOCAL
+    assert skeleton.principal_point == pytest.approx([479.5, 269.5])
+    # the refinement keeps the bones rigid
+    assert scores["bone_spread_mm"] < 2.0
+
+
+def test_walk_depth_flips_are_resolved(walk):
+    _tracks, truth, skeleton = walk
+    agree = []
+    for _name, head, tail in BONES:
+        true_dz = truth[:, JOINT_INDEX[tail], 2] - truth[:, JOINT_INDEX[head], 2]
+        ours_dz = skeleton.xyz[:, JOINT_INDEX[tail], 2] - skeleton.xyz[:, JOINT_INDEX[head], 2]
+        length = np.linalg.norm(truth[:, JOINT_INDEX[tail]] - truth[:, JOINT_INDEX[head]], axis=1)
+        clear = np.abs(true_dz) > 0.3 * length  # bones clearly towards or away from the camera
+        agree.extend((np.sign(true_dz) == np.sign(ours_dz))[clear])
+    assert np.mean(agree) > 0.85
+    # the legs, relative to the pelvis, stay close to the truth on most frames
+    pelvis = JOINT_INDEX["pelvis"]
+    for joint in ("knee_l", "knee_r", "ankle_l", "ankle_r"):
+        j = JOINT_INDEX[joint]
+        error = np.linalg.norm((skeleton.xyz[:, j] - skeleton.xyz[:, pelvis])
+                               - (truth[:, j] - truth[:, pelvis]), axis=1)
+        assert np.median(error) < 0.10, joint
+        assert error.mean() < 0.15, joint
+
+
+def test_world_frame_stands_on_the_floor(walk):
+    _tracks, truth, skeleton = walk
+    world = skeleton.extra["world"]
+    rotation, translation = np.asarray(world["R_cam_to_world"]), np.asarray(world["t_cam_to_world"])
+    assert rotation @ rotation.T == pytest.approx(np.eye(3), abs=1e-6)
+    xyz = skeleton.xyz @ rotation.T + translation
+    ankles = xyz[:, [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]], 2]
+    assert abs(np.quantile(ankles, 0.02) - 0.039 * 1.75) < 0.01
+    # the head is above the pelvis on every frame
+    assert np.all(xyz[:, JOINT_INDEX["head_top"], 2] > xyz[:, JOINT_INDEX["pelvis"], 2] + 0.3)
+    assert set(skeleton.extra["bone_lengths"]) == {name for name, _h, _t in BONES}
+
+
+def test_clip_wide_depth_choice_beats_frame_by_frame():
+    tracks, truth = _walk_clip(frames=45, heading_deg=0.0, seed=5)
+    camera = CameraSpec(focal_px=FOCAL)
+    clip_wide = solve(tracks, camera=camera, options=SolveOptions(refine=False))
+    paper = solve(tracks, camera=camera, options=SolveOptions(refine=False,
+                                                              clip_depth_choice=False))
+    assert score_3d(clip_wide.xyz, truth)["mpjpe_mm"] < score_3d(paper.xyz, truth)["mpjpe_mm"]
+
+
+@pytest.mark.xfail(strict=True, reason="focal estimation: at a few metres the clip shows little "
+                   "perspective and the cost is dominated by discrete depth choices (see "
+                   "docs/reconstruction.md)")
+def test_focal_estimation_recovers_a_known_focal():
+    tracks, _truth = _walk_clip(frames=40)
+    skeleton = solve(tracks, camera=None, options=SolveOptions(refine=False))
+    assert skeleton.extra["focal"]["source"] == "estimated"
+    assert skeleton.focal_px == pytest.approx(FOCAL, rel=0.2)
+
+
+def _tracks_with(xy):
+    return Tracks(SIZE, 30.0, np.arange(1, len(xy) + 1), xy, np.ones(xy.shape[:2]))
+
+
+def test_degenerate_inputs_give_one_line_errors():
+    tracks, _truth = _walk_clip(frames=10)
+    cases = []
+    with_nan = tracks.xy.copy()
+    with_nan[4, JOINT_INDEX["wrist_l"]] = np.nan
+    cases.append((_tracks_with(with_nan), "NaN"))
+    cases.append((_tracks_with(tracks.xy[:1]), "at least two"))
+    collinear = tracks.xy.copy()
+    sl, sr = collinear[0, JOINT_INDEX["shoulder_l"]], collinear[0, JOINT_INDEX["shoulder_r"]]
+    collinear[0, JOINT_INDEX["chest"]] = 0.5 * (sl + sr)
+    cases.append((_tracks_with(collinear), "collinear"))
+    tiny = tracks.xy.copy()
+    tiny[0, [JOINT_INDEX[j] for j in ("shoulder_l", "shoulder_r", "chest")]] = [300.0, 200.0]
+    cases.append((_tracks_with(tiny), "zero size"))
+    for bad, words in cases:
+        with pytest.raises(VidmocapError, match=words) as err:
+            solve(bad, camera=CameraSpec(focal_px=FOCAL))
+        assert "\n" not in str(err.value)
+
+
+def test_joints_behind_the_camera_are_an_error():
+    tracks, _truth = _walk_clip(frames=10)
+    # a 2 px focal length puts the body centimetres from the lens, the limbs behind it
+    with pytest.raises(VidmocapError, match="behind the camera"):
+        solve(tracks, camera=CameraSpec(focal_px=2.0))
