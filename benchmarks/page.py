@@ -239,8 +239,60 @@ def _table_3d(rows_3d, context):
     return lines
 
 
-def render(cases, rows, rows_3d, memory, context):
-    """The whole page as Markdown text."""
+def _arrow(row, key, digits=1):
+    """"before -> after" of row[key_before] and row[key_after]."""
+    return (f"{_num(row.get(key.format('before')), digits)} -> "
+            f"{_num(row.get(key.format('after')), digits)}")
+
+
+def _table_retarget(rows_retarget, context):
+    if context.get("skip_retarget"):
+        return ["Skipped (--skip-retarget)."]
+    if not context.get("bvh_dir"):
+        return ["Not run: the clips' BVH sources (--bvh, ../shared/bench/bvh) were not found."]
+    if not rows_retarget:
+        return ["No rows: none of the clips of this run has a BVH source (walk, run-side)."]
+    lines = ["| clip | target | scale | hands mm (pose) | hands max mm | feet mm (pose) | "
+             "slide mm/s before -> after | drift mm before -> after | "
+             "penetration mm before -> after | gt's own slide mm/s, drift mm | "
+             "planted frames: gt / detected (detected outside gt) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows_retarget:
+        if "error" in r:
+            lines.append(f"| {r['clip']} | failed: {r['error'].replace('|', '/')} |"
+                         + " |" * 9)
+            continue
+        lines.append(
+            f"| {r['clip']} | {r['target']} | {_num(r['scale'], 3)} | "
+            f"{_num(r['hand_err_mm'], 1)} ({_num(r['hand_pose_err_mm'], 1)}) | "
+            f"{_num(r['hand_err_max_mm'], 1)} | "
+            f"{_num(r['foot_err_mm'], 1)} ({_num(r['foot_pose_err_mm'], 1)}) | "
+            f"{_arrow(r, 'slide_{}_mm_s')} | {_arrow(r, 'drift_{}_mm')} | "
+            f"{_arrow(r, 'penetration_{}_mm')} | {_num(r['gt_slide_mm_s'], 1)}, "
+            f"{_num(r['gt_drift_mm'], 1)} | {_num(r['planted_share'], 3)} / "
+            f"{_num(r['detected_share'], 3)} ({_num(r['detected_outside_planted'], 3)}) |")
+    return lines
+
+
+def _table_feet(rows_feet):
+    if not rows_feet:
+        return ["No rows (no 3D row of this run names its skeleton)."]
+    lines = ["| clip | variant | from | slide mm/s before -> after | drift mm before -> after | "
+             "contact frames detected |", "|---|---|---|---|---|---|"]
+    for r in rows_feet:
+        if "error" in r:
+            lines.append(f"| {r['case']} | {r.get('variant') or '-'} | {r.get('source') or '-'} "
+                         f"| failed: {r['error'].replace('|', '/')} | | |")
+            continue
+        lines.append(f"| {r['case']} | {r.get('variant') or '-'} | {r.get('source') or '-'} | "
+                     f"{_arrow(r, 'slide_{}_mm_s')} | {_arrow(r, 'drift_{}_mm')} | "
+                     f"{_num(r['detected_share'], 3)} |")
+    return lines
+
+
+def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet=()):
+    """The whole page as Markdown text (rows_retarget: benchmarks.retarget.run_retarget's;
+    rows_feet: run.foot_contact_rows')."""
     methods = list(dict.fromkeys(r["method"] for r in rows))
     checked = "checked against ../shared/bench/score.py on every file of this run: all agree " \
         "within score.py's rounding" if context["score_py"] else \
@@ -299,5 +351,27 @@ def render(cases, rows, rows_3d, memory, context):
               "the bone's length. The solves run in run.py's own process (not pinned to one CPU); "
               "extra columns are what run_3d reports beside the metrics.", ""]
     lines += _table_3d(rows_3d, context)
+    lines += ["", "## Retargeting and foot contact (issue 5; `benchmarks/retarget.py`)", "",
+              "The clip's ground-truth joints (gt.json, world, Z up) retargeted with "
+              "core.retarget onto the character of the clip's source BVH (../shared/bench/bvh: "
+              "its bones and lengths, stood in a T-pose), and onto the same character with 10 % "
+              "longer legs. Hands and feet mm: mean distance of the retargeted wrists and "
+              "ankles from gt.json's, \"pose\" with both taken relative to their hip centre; "
+              "with longer legs the absolute errors are the other character's size. Planted "
+              "frames: a gt ankle slower than 0.1 m/s and within 2 cm of its planted height. "
+              "Slide: mean horizontal ankle speed between planted frames; drift: the largest "
+              "distance a planted ankle moves from where it landed; penetration: the deepest "
+              "ankle below the planted height; before = the raw transfer, after = with the "
+              "foot-contact clean-up (core.foot_contact, detecting contacts itself on the "
+              "retargeted legs). Shares are of all foot-frames; \"detected outside gt\" is "
+              "the share of the detector's contact frames that gt does not call planted "
+              "(mostly heel-off). Core only, no Blender; per-clip JSON in the work folder.", ""]
+    lines += _table_retarget(rows_retarget, context)
+    lines += ["", "### Foot contact on our reconstruction", "",
+              "What Build Skeleton keys (Foot Contact on, the default): each 3D row's skeleton "
+              "in its own world frame, raw (before) and after "
+              "core.foot_contact.clean_foot_contact, which detects the contacts itself; slide "
+              "and drift as above, on the frames gt.json has the foot planted.", ""]
+    lines += _table_feet(rows_feet) if rows_3d else ["No 3D rows in this run."]
     lines += ["", f"Tracks of this run: `{context['work']}` (not kept in the project).", ""]
     return "\n".join(lines)

@@ -3,6 +3,7 @@
     python benchmarks/run.py [--clips ../shared/bench/clips] [--out docs/benchmark.md]
                              [--methods vidmocap,lk,blender-default,blender-tuned] [--skip-3d]
                              [--only NAME,...] [--work DIR] [--cpu N] [--memory-clip NAME]
+                             [--bvh ../shared/bench/bvh] [--skip-retarget]
 
 For every case folder (clip.mp4 or frames/, markers.json, gt.json) it runs each method from the
 same frame-one markers in its own process pinned to one CPU (benchmarks/worker.py), writes the
@@ -10,8 +11,9 @@ tracks to WORK/CASE/METHOD.tracks.json, scores them with core.metrics and with t
 ../shared/bench/score.py, and stops with an error if the two disagree beyond score.py's rounding.
 It also writes WORK/CASE/gt.tracks.json (tracks made from gt.json) for the 3D rows "from
 ground-truth 2D", runs benchmarks/reconstruction.py's run_3d when that module exists (unless
---skip-3d), measures our tracker's memory against clip length, and writes the page --out
-(generated; never edit it by hand).
+--skip-3d), runs benchmarks/retarget.py's run_retarget on the clips it has a BVH source for
+(walk, run-side; unless --skip-retarget), measures our tracker's memory against clip length,
+and writes the page --out (generated; never edit it by hand).
 
 The 3D hook: ``benchmarks.reconstruction.run_3d(case_dir, tracks_path, gt_tracks_path, out_dir)``
 returns a list of row dicts {"variant", "source" ("gt-2d" or "tracked"), "mpjpe_mm",
@@ -166,6 +168,68 @@ def measure_memory(case, work, cpu):
         os.unlink(clip)
 
 
+def run_retargeting(case, bvh_dir, work):
+    """benchmarks.retarget.run_retarget's rows for one case (a row {"clip", "error"} if it
+    fails), or [] for a clip without a BVH source. Results in WORK/CASE/retarget/."""
+    from benchmarks import retarget
+    if case.name not in retarget.SOURCES:
+        return []
+    try:
+        return retarget.run_retarget(case.folder, bvh_dir, os.path.join(work, case.name,
+                                                                         "retarget"))
+    except VidmocapError as err:
+        return [{"clip": case.name, "error": str(err)}]
+
+
+def _true_world_joints(case):
+    """(F, 16, 3) gt.json's world joints (Z up), metres; None when it has none."""
+    with open(os.path.join(case.folder, "gt.json"), encoding="utf-8") as f:
+        joints = json.load(f)["joints"]
+    if not all("xyz_world" in joints[name] for name in JOINTS):
+        return None
+    return np.stack([np.asarray(joints[name]["xyz_world"], dtype=np.float64) for name in JOINTS],
+                    axis=1)
+
+
+def foot_contact_rows(case, rows_3d):
+    """Foot contact on our own reconstruction (what Build Skeleton keys): for every 3D row of
+    the case that names its skeleton, the feet's sliding and drift on the frames gt.json has
+    them planted (benchmarks.retarget.planted_frames), raw and after
+    core.foot_contact.clean_foot_contact, in the skeleton's own world frame."""
+    from benchmarks.retarget import planted_frames
+    from core.foot_contact import clean_foot_contact, contact_drift, sliding_speed
+    from core.skeleton import JOINT_INDEX
+    ankles = [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]]
+    truth = _true_world_joints(case)
+    if truth is None:
+        return []
+    truth = truth[:, ankles]
+    planted = planted_frames(truth, case.fps, float(np.percentile(truth[:, :, 2], 5.0)))
+    out = []
+    for row in rows_3d:
+        if row.get("case") != case.name or not row.get("skeleton") or "error" in row:
+            continue
+        skeleton = read_skeleton(row["skeleton"])
+        world = skeleton.extra.get("world")
+        if not world:
+            continue
+        # X_world = R X_cam + t
+        joints = (skeleton.xyz[:len(case.frames)] @ np.asarray(world["R_cam_to_world"]).T
+                  + np.asarray(world["t_cam_to_world"]))
+        result = {"case": case.name, "variant": row.get("variant"), "source": row.get("source")}
+        try:
+            cleaned = clean_foot_contact(joints, case.fps)
+        except VidmocapError as err:
+            out.append(dict(result, error=str(err)))
+            continue
+        result["detected_share"] = float(cleaned.contact.mean())
+        for label, path in (("before", joints[:, ankles]), ("after", cleaned.joints[:, ankles])):
+            result[f"slide_{label}_mm_s"] = 1000.0 * sliding_speed(path, planted, case.fps)
+            result[f"drift_{label}_mm"] = 1000.0 * float(contact_drift(path, planted).max())
+        out.append(result)
+    return out
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog="benchmarks/run.py", description=__doc__.split("\n")[0])
     parser.add_argument("--clips", default=os.path.join(os.path.dirname(REPO), "shared", "bench",
@@ -177,6 +241,10 @@ def parse_args(argv):
     parser.add_argument("--work", help="folder for the tracks and results (default: a new one in /tmp)")
     parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)),
                         help="the CPU every measurement is pinned to (default: the last one)")
+    parser.add_argument("--bvh", default=os.path.join(os.path.dirname(REPO), "shared", "bench",
+                                                      "bvh"),
+                        help="the BVH sources of the clips, for the retargeting rows")
+    parser.add_argument("--skip-retarget", action="store_true")
     parser.add_argument("--memory-clip", default="walk",
                         help="the case whose clip the memory runs use (needs the vidmocap method)")
     args = parser.parse_args(argv)
@@ -201,7 +269,8 @@ def main(argv=None):
         if not folders:
             raise VidmocapError(f"{args.clips}: no case named {args.only}")
     cases = [load_case(folder) for folder in folders]
-    rows, rows_3d, memory = [], [], []
+    rows, rows_3d, rows_retarget, rows_feet, memory = [], [], [], [], []
+    retarget_bvh = os.path.isdir(args.bvh) and not args.skip_retarget
     for case in cases:
         os.makedirs(os.path.join(work, case.name), exist_ok=True)
         gt_tracks_path = os.path.join(work, case.name, "gt.tracks.json")
@@ -215,6 +284,10 @@ def main(argv=None):
             tracks_path = (os.path.join(work, case.name, "vidmocap.tracks.json")
                            if "vidmocap" in args.methods else None)
             rows_3d.extend(run_3d(case, tracks_path, gt_tracks_path, work, score_py))
+            rows_feet.extend(foot_contact_rows(case, rows_3d))
+        if retarget_bvh:
+            print(f"benchmark: {case.name}: retargeting", file=sys.stderr, flush=True)
+            rows_retarget.extend(run_retargeting(case, args.bvh, work))
     if "vidmocap" in args.methods:
         memory_case = next((c for c in cases if c.name == args.memory_clip), None)
         if memory_case is not None:
@@ -227,9 +300,11 @@ def main(argv=None):
         "nproc": os.cpu_count(), "cpu_model": page.cpu_model(), "python": platform.python_version(),
         "score_py": score_py, "work": work, "skip_3d": args.skip_3d,
         "has_reconstruction": importlib.util.find_spec("benchmarks.reconstruction") is not None,
-        "memory_clip": args.memory_clip,
+        "memory_clip": args.memory_clip, "skip_retarget": args.skip_retarget,
+        "bvh_dir": args.bvh if os.path.isdir(args.bvh) else None,
     }
-    text = page.render(cases, rows, rows_3d, memory, context)
+    text = page.render(cases, rows, rows_3d, memory, context, rows_retarget=rows_retarget,
+                       rows_feet=rows_feet)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w", encoding="utf-8") as f:
         f.write(text)

@@ -138,3 +138,114 @@ def test_cli_missing_clip_fails_with_one_line(addon, tmp_path, capsys):
                      "--out", str(tmp_path / "x.blend")])
     text = capsys.readouterr().out
     assert code == 1 and "no such clip" in text and not (tmp_path / "x.blend").exists()
+
+
+@pytest.fixture(scope="module")
+def walk_320(tmp_path_factory, addon):
+    """A 12-frame generated walk at 320 x 180, and a .blend holding a Mixamo-named rig
+    ("Mixamo": A-pose, random rolls, centimetres under a turned object, a mesh parented to it)
+    and a lamp."""
+    synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic missing")
+    pytest.importorskip("core.tracker", reason="core.tracker not written yet")
+    pytest.importorskip("core.reconstruct", reason="core.reconstruct not written yet")
+    from test_addon_retarget import _mixamo_target
+    folder = tmp_path_factory.mktemp("walk320")
+    synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=12, image_size=(320, 180))
+    focal = json.loads((folder / "walk" / "gt.json").read_text())["camera"]["focal_px"]
+    pipeline.reset_file()
+    scene = bpy.context.scene
+    rig = _mixamo_target(scene)
+    body = bpy.data.objects.new("Body", bpy.data.meshes.new("Body"))
+    scene.collection.objects.link(body)
+    body.parent = rig
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", 'POINT'))
+    scene.collection.objects.link(lamp)
+    blend = folder / "character.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    pipeline.reset_file()
+    return folder / "walk", focal, blend
+
+
+def test_cli_retargets_onto_a_rig_and_exports_fbx(walk_320, tmp_path, capsys):
+    """--retarget FILE.blend:ARMATURE --fbx --bvh: the .blend holds the rig (and its mesh) with
+    one baked Action keyed on every frame, beside the VidMocap armature; the FBX re-imports as
+    that rig, animated; the BVH is the rig's."""
+    case, focal, rig_blend = walk_320
+    out, fbx, bvh = tmp_path / "walk.blend", tmp_path / "walk.fbx", tmp_path / "walk.bvh"
+    code = cli.main(["run", str(case / "clip.mp4"), "--markers", str(case / "markers.json"),
+                     "--out", str(out), "--retarget", f"{rig_blend}:Mixamo", "--fbx", str(fbx),
+                     "--bvh", str(bvh), "--focal-px", str(focal)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "retargeted onto Mixamo" in text and "1 converted, 0 failed" in text
+    assert not list(tmp_path.glob(".tmp-*"))
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    names = {o.name for o in bpy.data.objects}
+    assert {"VidMocap_walk", "Mixamo", "Body"} <= names and "Lamp" not in names
+    target = bpy.data.objects["Mixamo"]
+    action = target.animation_data.action
+    assert action.name == "VidMocap_walk_on_Mixamo"
+    assert sorted(a.name for a in bpy.data.actions) == ["VidMocap_walk_on_Mixamo", "walk"]
+    curves = anim_compat.fcurves(action)
+    assert any('"mixamorig:Hips"].location' in c.data_path for c in curves)
+    for curve in curves:
+        assert [int(k.co[0]) for k in curve.keyframe_points] == list(range(1, 13)), curve.data_path
+    with open(bvh, encoding="utf-8") as f:
+        assert "mixamorig:LeftUpLeg" in f.read()
+    rig_bones = {b.name for b in target.data.bones}
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.fbx(filepath=str(fbx), anim_offset=0.0)
+    (imported,) = [o for o in bpy.data.objects if o.type == 'ARMATURE']
+    assert {b.name for b in imported.data.bones} == rig_bones
+    assert imported.animation_data is not None and imported.animation_data.action is not None
+    first, last = imported.animation_data.action.frame_range
+    assert (round(first), round(last)) == (1, 12)
+
+
+def test_cli_fbx_of_the_skeleton_and_folder_form(walk_320, tmp_path, capsys):
+    """Without --retarget, --fbx writes the VidMocap skeleton (and its body); the folder form's
+    bare --fbx writes D/NAME.fbx; --no-foot-contact is accepted."""
+    case, focal, _rig = walk_320
+    clips = tmp_path / "clips"
+    shutil.copytree(case, clips / "walk")
+    code = cli.main(["run", str(clips), "--out-dir", str(tmp_path / "out"), "--fbx",
+                     "--no-foot-contact", "--focal-px", str(focal)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "planted" not in text  # foot contact off
+    assert sorted(os.listdir(tmp_path / "out")) == ["walk.blend", "walk.fbx"]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.fbx(filepath=str(tmp_path / "out" / "walk.fbx"), anim_offset=0.0)
+    (imported,) = [o for o in bpy.data.objects if o.type == 'ARMATURE']
+    from core.skeleton import BONES
+    assert {b.name for b in imported.data.bones} == {name for name, _h, _t in BONES}
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--retarget", "{rig}"], "give FILE.blend:ARMATURE"),
+    (["--retarget", "{rig}:"], "give FILE.blend:ARMATURE"),
+    (["--retarget", "{missing}:Mixamo"], "no such .blend file"),
+    (["--retarget", "{rig}:Nope"], "no object 'Nope'"),
+    (["--retarget", "{rig}:Lamp"], "not an armature"),
+    (["--in-place"], "--in-place needs --retarget"),
+    (["--fbx"], "--fbx needs a file name"),
+    (["--fbx", "{tmp}/walk.obj"], "must end in .fbx"),
+])
+def test_cli_bad_retarget_and_export_values_exit_2_writing_nothing(walk_320, tmp_path, capsys,
+                                                                   extra, message):
+    case, focal, rig_blend = walk_320
+    values = {"rig": rig_blend, "missing": tmp_path / "missing.blend", "tmp": tmp_path}
+    out = tmp_path / "walk.blend"
+    code = cli.main(["run", str(case / "clip.mp4"), "--markers", str(case / "markers.json"),
+                     "--out", str(out), "--focal-px", str(focal)]
+                    + [arg.format(**values) for arg in extra])
+    text = capsys.readouterr().out
+    assert code == 2, text
+    assert message in text and len(text.strip().splitlines()) == 1, text
+    assert os.listdir(tmp_path) == []
+
+
+def test_cli_folder_form_side_outputs_take_no_file_name(tmp_path, capsys):
+    code = cli.main(["run", str(tmp_path), "--out-dir", str(tmp_path / "out"), "--fbx", "x.fbx"])
+    assert code == 2 and "--fbx takes no file name in the folder form" in capsys.readouterr().out
+    assert os.listdir(tmp_path) == []

@@ -212,3 +212,78 @@ def test_a_clip_starting_later_in_the_scene_keys_scene_frames(clip, case):
     assert [int(k.co[0]) for k in curve.keyframe_points] == list(range(5, 5 + N_FRAMES))
     scene = bpy.context.scene
     assert (scene.frame_start, scene.frame_end) == (5, 4 + N_FRAMES)
+
+
+def _keyed_joints(arm, frames):
+    """(F, 16, 3) world joints of the keyed armature (its bones' heads and tails) on frames."""
+    from core.skeleton import JOINT_INDEX
+    scene = bpy.context.scene
+    out = np.zeros((len(frames), len(JOINTS), 3))
+    for i, frame in enumerate(frames):
+        scene.frame_set(int(frame))
+        world = np.array(arm.matrix_world)
+        for name, head, tail in BONES:
+            pose_bone = arm.pose.bones[name]
+            for joint, point in ((head, pose_bone.head), (tail, pose_bone.tail)):
+                out[i, JOINT_INDEX[joint]] = world[:3, :3] @ np.array(point) + world[:3, 3]
+    return out
+
+
+# the keyed armature against the joints it was built from: its bone lengths are fixed, the
+# solve's vary a little from frame to frame (1.4 mm measured)
+KEYED_M = 0.002
+LEG_JOINTS = ("knee_l", "ankle_l", "knee_r", "ankle_r")
+
+
+def test_build_skeleton_cleans_foot_contact_and_off_keys_the_raw_solve(clip, case):
+    """Foot Contact on keys core.foot_contact.clean_foot_contact of the solve's world joints:
+    knees and ankles move, every other joint is keyed exactly as with it off; off keys the raw
+    solve."""
+    from core.foot_contact import clean_foot_contact
+    from vidmocap_addon import armature
+    folder, _camera = case
+    bpy.ops.vidmocap.add_joint_markers()
+    _drag_markers_to_person(clip, folder)
+    bpy.ops.vidmocap.track_joints()
+    assert clip.vidmocap.foot_contact  # on by default
+    raw = armature.world_joints(pipeline.solve_clip(clip))
+    cleaned = clean_foot_contact(raw, clip.fps).joints
+    frames = range(1, N_FRAMES + 1)
+    keyed = {}
+    for on in (False, True):
+        clip.vidmocap.foot_contact = on
+        assert bpy.ops.vidmocap.build_skeleton() == {'FINISHED'}
+        keyed[on] = _keyed_joints(bpy.data.objects["VidMocap_walk"], frames)
+    np.testing.assert_allclose(keyed[False], raw, atol=KEYED_M)
+    np.testing.assert_allclose(keyed[True], cleaned, atol=KEYED_M)
+    assert np.abs(cleaned - raw).max() > 3 * KEYED_M  # the clean-up changed the legs
+    rest = [JOINTS.index(j) for j in JOINTS if j not in LEG_JOINTS]
+    np.testing.assert_allclose(keyed[True][:, rest], keyed[False][:, rest], atol=1e-6)
+    assert [a.name for a in bpy.data.actions] == ["walk"]
+
+
+@pytest.mark.parametrize("noise_m, bound_m", [(0.0, 0.001), (0.003, 0.005)])
+def test_keyed_armature_feet_stay_planted(clip, noise_m, bound_m):
+    """A walk whose stance feet slide 3 cm a step (tests/test_foot_contact._planted_walk, plus
+    seeded ankle noise), keyed the way Build Skeleton keys it: planted-foot drift of the keyed
+    armature below docs/retarget.md's bounds (1 mm; 5 mm with 3 mm noise)."""
+    from core.foot_contact import contact_drift
+    from core.formats import Skeleton3D
+    from test_foot_contact import _planted_walk
+    from vidmocap_addon import armature
+    walk, stance = _planted_walk(np.random.default_rng(5), slide_m=0.03, noise_m=noise_m)
+    frames = np.arange(1, len(walk) + 1)
+    # world = camera space here: the cleaned joints go back through the same world frame
+    skeleton = Skeleton3D(frames=frames, xyz=walk, focal_px=300.0,
+                          principal_point=np.array([127.5, 71.5]),
+                          extra={"world": {"R_cam_to_world": np.eye(3).tolist(),
+                                           "t_cam_to_world": [0.0, 0.0, 0.0]}})
+    ankles = [JOINTS.index("ankle_l"), JOINTS.index("ankle_r")]
+    drift = {}
+    for on in (False, True):
+        keyed_skeleton = pipeline.clean_feet(skeleton, 30.0) if on else skeleton
+        arm = armature.build(bpy.context, clip, keyed_skeleton, height_m=1.75)
+        drift[on] = contact_drift(_keyed_joints(arm, frames)[:, ankles], stance).max()
+    print(f"keyed planted-foot drift, noise {noise_m * 1000:.0f} mm: "
+          f"{drift[False] * 1000:.1f} mm -> {drift[True] * 1000:.2f} mm")
+    assert drift[False] > 0.02 and drift[True] < bound_m

@@ -51,14 +51,61 @@ print("READBACK" + json.dumps({
 """
 
 
+# a Mixamo-named rig (1.1 x the VidMocap rest pose), built and saved by the 4.3 binary itself
+# (a .blend from the bpy module's 5.0 would not open in 4.3)
+MAKE_RIG = """
+import sys
+sys.path.insert(0, {repo!r})
+import bpy
+from core.skeleton import REST_POSE_UNIT
+p = {{k: tuple(1.1 * 1.75 * c for c in v) for k, v in REST_POSE_UNIT.items()}}
+mid = tuple((a + b) / 2 for a, b in zip(p["pelvis"], p["chest"]))
+bones = [("Hips", None, p["pelvis"], mid), ("Spine", "Hips", mid, p["chest"]),
+         ("Neck", "Spine", p["chest"], p["neck"]), ("Head", "Neck", p["neck"], p["head_top"])]
+for side, s in (("Left", "l"), ("Right", "r")):
+    bones += [(side + "Shoulder", "Spine", p["chest"], p["shoulder_" + s]),
+              (side + "Arm", side + "Shoulder", p["shoulder_" + s], p["elbow_" + s]),
+              (side + "ForeArm", side + "Arm", p["elbow_" + s], p["wrist_" + s]),
+              (side + "UpLeg", "Hips", p["hip_" + s], p["knee_" + s]),
+              (side + "Leg", side + "UpLeg", p["knee_" + s], p["ankle_" + s])]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+obj = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
+bpy.context.scene.collection.objects.link(obj)
+bpy.context.view_layer.objects.active = obj
+bpy.ops.object.mode_set(mode="EDIT")
+for name, parent, head, tail in bones:
+    bone = obj.data.edit_bones.new("mixamorig:" + name)
+    bone.head, bone.tail = head, tail
+    if parent:
+        bone.parent = obj.data.edit_bones["mixamorig:" + parent]
+bpy.ops.object.mode_set(mode="OBJECT")
+bpy.ops.wm.save_as_mainfile(filepath={out!r})
+"""
+READ_RETARGET = """
+import bpy, json
+rig = bpy.data.objects["Rig"]
+action = rig.animation_data.action
+if hasattr(bpy.types, "ActionSlot"):
+    curves = [c for layer in action.layers for strip in layer.strips
+              for bag in strip.channelbags for c in bag.fcurves]
+else:
+    curves = list(action.fcurves)
+print("READBACK" + json.dumps({
+    "action": action.name,
+    "actions": sorted(a.name for a in bpy.data.actions),
+    "key_frames": sorted({int(k.co[0]) for c in curves for k in c.keyframe_points}),
+}))
+"""
+
+
 def blender(*args, timeout=600):
     done = subprocess.run([str(TOOL), "blender", *args], cwd=REPO, capture_output=True, text=True,
                           timeout=timeout)
     return done.returncode, done.stdout + done.stderr
 
 
-def read_back(blend):
-    code, out = blender("-b", str(blend), "--python-expr", READ_BACK)
+def read_back(blend, script=READ_BACK):
+    code, out = blender("-b", str(blend), "--python-expr", script)
     line = next((ln for ln in out.splitlines() if ln.startswith("READBACK")), None)
     assert line is not None, out
     return json.loads(line[len("READBACK"):])
@@ -133,3 +180,27 @@ def test_installed_command_exits_nonzero_when_a_clip_fails(installed, case, tmp_
     assert code == 1, text
     assert "1 converted, 1 failed" in text
     assert sorted(os.listdir(tmp_path / "out")) == ["walk.blend"]
+
+
+def test_installed_command_retargets_and_exports_fbx(installed, case, tmp_path):
+    """--retarget FILE.blend:ARMATURE --in-place --fbx in Blender 4.3 (legacy animation API)."""
+    folder, focal = case
+    rig = tmp_path / "rig.blend"
+    code, text = blender("-b", "--python-expr", MAKE_RIG.format(repo=str(REPO), out=str(rig)))
+    assert code == 0 and rig.exists(), text
+    out, fbx = tmp_path / "walk.blend", tmp_path / "walk.fbx"
+    code, text = blender("-b", "-c", "vidmocap", "run", str(folder / "walk" / "clip.mp4"),
+                         "--markers", str(folder / "walk" / "markers.json"), "--out", str(out),
+                         "--retarget", f"{rig}:Rig", "--in-place", "--fbx", str(fbx),
+                         "--focal-px", str(focal))
+    assert code == 0, text
+    assert "retargeted onto Rig" in text and fbx.stat().st_size > 0
+    result = read_back(out, READ_RETARGET)
+    assert result["action"] == "VidMocap_walk_on_Rig"
+    assert result["actions"] == ["VidMocap_walk_on_Rig", "walk"]
+    assert result["key_frames"] == list(range(1, N_FRAMES + 1))
+    code, text = blender("-b", "-c", "vidmocap", "run", str(folder / "walk" / "clip.mp4"),
+                         "--markers", str(folder / "walk" / "markers.json"), "--out",
+                         str(tmp_path / "bad.blend"), "--retarget", f"{rig}:Nope")
+    assert code == 2 and "no object 'Nope'" in text, text
+    assert not (tmp_path / "bad.blend").exists()

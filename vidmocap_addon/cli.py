@@ -1,16 +1,22 @@
 """The headless command: ``blender -b -c vidmocap run ...`` (and ``scripts/vidmocap_batch.py``).
 
-    run CLIP --markers M.json --out result.blend [--bvh out.bvh] [--sheet sheet.png]
-        [--keyframes K.json]
-    run FOLDER --out-dir D [--bvh] [--sheet]
+    run CLIP --markers M.json --out result.blend [--bvh out.bvh] [--fbx out.fbx]
+        [--sheet sheet.png] [--keyframes K.json]
+    run FOLDER --out-dir D [--bvh] [--fbx] [--sheet]
                                         every clip in FOLDER with a markers file beside it:
                                         CASE/clip.* (or CASE/frames/) + CASE/markers.json, or
                                         NAME.ext + NAME.markers.json; writes D/NAME.blend
-                                        (+ D/NAME.bvh, D/NAME_sheet.png)
+                                        (+ D/NAME.bvh, D/NAME.fbx, D/NAME_sheet.png)
     camera and body, both forms: [--focal-mm F --sensor-mm S | --focal-px F] [--height H]
+    feet and retargeting, both forms: [--no-foot-contact]
+        [--retarget FILE.blend:ARMATURE [--in-place]]
+                                        append ARMATURE from FILE.blend into each result and
+                                        bake the motion onto it; --bvh / --fbx then write that
+                                        rig instead of the VidMocap skeleton
 
 One clip failing does not stop the others; a summary ends the run. Exit code: 0 when every clip
-converted, 1 when any failed, 2 for a bad command line or a folder with no clips.
+converted, 1 when any failed, 2 for a bad command line (a --retarget rig that cannot be loaded
+included) or a folder with no clips.
 """
 
 import argparse
@@ -20,7 +26,7 @@ import time
 
 import bpy
 
-from . import pipeline
+from . import export, pipeline
 from .core_access import core_module, vidmocap_error
 
 MOVIE_EXTENSIONS = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".ogv")
@@ -48,6 +54,17 @@ def build_parser():
     p.add_argument("--sheet", nargs="?", const="", default=None,
                    help="also write a PNG of clip frames beside renders from a second camera: "
                         "a path (one clip) or no value (folder form: D/NAME_sheet.png)")
+    p.add_argument("--fbx", nargs="?", const="", default=None,
+                   help="also write an FBX (the retargeted rig with --retarget, else the "
+                        "VidMocap skeleton and its body): a path (one clip) or no value "
+                        "(folder form: D/NAME.fbx)")
+    p.add_argument("--retarget", metavar="FILE.blend:ARMATURE",
+                   help="retarget onto armature ARMATURE appended from FILE.blend (kept in the "
+                        "result .blend, the motion baked into one Action)")
+    p.add_argument("--in-place", action="store_true",
+                   help="with --retarget: drop the rig's horizontal root travel")
+    p.add_argument("--no-foot-contact", dest="foot_contact", action="store_false",
+                   help="keep the raw solve: do not pin planted feet (skeleton and rig)")
     p.add_argument("--keyframes", help="corrections on later frames (one clip)")
     p.add_argument("--focal-mm", type=float, help="focal length, mm (with --sensor-mm)")
     p.add_argument("--sensor-mm", type=float, help="sensor width, mm")
@@ -85,31 +102,64 @@ def find_cases(folder):
     return cases
 
 
+# option, its file in the folder form (D/NAME + this), the ending its file name must have
+SIDE_OUTPUTS = (("bvh", ".bvh", ".bvh"), ("fbx", ".fbx", ".fbx"), ("sheet", "_sheet.png", ".png"))
+
+
 def _jobs(args):
-    """[(name, clip, markers, out .blend, bvh, sheet, keyframes)] from the arguments (None: not
+    """[{name, clip, markers, blend, bvh, fbx, sheet, keyframes}] from the arguments (None: not
     wanted)."""
+    given = {option: getattr(args, option) for option, _file, _ending in SIDE_OUTPUTS}
     if args.markers:
         if not args.out:
             raise _UsageError("run CLIP --markers M.json needs --out result.blend")
         if args.out_dir:
             raise _UsageError("--out-dir is for the folder form (no --markers)")
+        for option, _file, ending in SIDE_OUTPUTS:
+            if given[option] == "":
+                raise _UsageError(f"--{option} needs a file name for one clip")
+            if given[option] and not given[option].lower().endswith(ending):
+                raise _UsageError(f"--{option} {given[option]}: the file name must end in "
+                                  f"{ending}")
         name = os.path.splitext(os.path.basename(os.path.normpath(args.clip)))[0]
         if name in ("clip", "frames"):  # a benchmark-style case folder: name it after the folder
             name = os.path.basename(os.path.dirname(os.path.abspath(args.clip))) or name
-        return [(name, args.clip, args.markers, args.out, args.bvh or None, args.sheet or None,
-                 args.keyframes)]
+        return [dict(name=name, clip=args.clip, markers=args.markers, blend=args.out,
+                     keyframes=args.keyframes, **given)]
     if not os.path.isdir(args.clip):
         raise _UsageError(f"{args.clip}: give --markers M.json for one clip, or a folder of clips")
     if not args.out_dir or args.out or args.keyframes:
         raise _UsageError("the folder form takes --out-dir D (and no --out or --keyframes)")
+    for option, file, _ending in SIDE_OUTPUTS:
+        if given[option]:
+            raise _UsageError(f"--{option} takes no file name in the folder form (it writes "
+                              f"D/NAME{file})")
     cases = find_cases(args.clip)
     if not cases:
         raise _UsageError(f"{args.clip}: no clips with a markers file beside them")
-    return [(name, clip, markers, os.path.join(args.out_dir, f"{name}.blend"),
-             os.path.join(args.out_dir, f"{name}.bvh") if args.bvh is not None else None,
-             os.path.join(args.out_dir, f"{name}_sheet.png") if args.sheet is not None else None,
-             None)
+    return [dict(name=name, clip=clip, markers=markers, keyframes=None,
+                 blend=os.path.join(args.out_dir, f"{name}.blend"),
+                 **{option: (os.path.join(args.out_dir, name + file)
+                             if given[option] is not None else None)
+                    for option, file, _ending in SIDE_OUTPUTS})
             for name, clip, markers in cases]
+
+
+def _rig(args):
+    """(FILE.blend, ARMATURE) of --retarget, checked by loading it once (then removed again);
+    None without --retarget. Raises _UsageError."""
+    if args.retarget is None:
+        if args.in_place:
+            raise _UsageError("--in-place needs --retarget FILE.blend:ARMATURE")
+        return None
+    try:
+        path, name = pipeline.parse_rig_spec(args.retarget)
+        export.load_armature(path, name, bpy.context.scene)
+    except vidmocap_error() as err:
+        raise _UsageError(str(err)) from None
+    finally:
+        pipeline.reset_file()
+    return path, name
 
 
 def main(argv, *, stream=None):
@@ -120,6 +170,7 @@ def main(argv, *, stream=None):
         if args.focal_px is not None and args.focal_mm is not None:
             raise _UsageError("give --focal-mm with --sensor-mm, or --focal-px, not both")
         jobs = _jobs(args)
+        rig = _rig(args)
     except _UsageError as err:
         print(f"vidmocap: {err}", file=out)
         return 2
@@ -128,23 +179,31 @@ def main(argv, *, stream=None):
     error_type = vidmocap_error()
     progress_type = core_module("progress").StderrProgress
     results = []
-    for name, clip, markers, blend, bvh, sheet, keyframes in jobs:
+    for job in jobs:
+        name = job["name"]
         start = time.monotonic()
-        print(f"vidmocap: {name}: {clip}", file=out, flush=True)
+        print(f"vidmocap: {name}: {job['clip']}", file=out, flush=True)
         try:
             summary = pipeline.convert(
-                bpy.context, clip, markers, blend, name=name, bvh_path=bvh, sheet_path=sheet,
-                keyframes_path=keyframes, height_m=args.height, focal_mm=args.focal_mm,
+                bpy.context, job["clip"], job["markers"], job["blend"], name=name,
+                bvh_path=job["bvh"], fbx_path=job["fbx"], sheet_path=job["sheet"],
+                keyframes_path=job["keyframes"], height_m=args.height, focal_mm=args.focal_mm,
                 sensor_mm=args.sensor_mm, focal_px=args.focal_px,
+                foot_contact=args.foot_contact, rig=rig, in_place=args.in_place,
                 progress=progress_type(f"track {name}"))
         except error_type as err:
             results.append((name, False, str(err), time.monotonic() - start))
         except Exception as err:  # noqa: BLE001 - one clip failing must not stop the rest
             results.append((name, False, f"{type(err).__name__}: {err}", time.monotonic() - start))
         else:
-            text = (f"{summary['frames']} frames, focal {summary['focal_px']:.0f} px, "
-                    f"{summary['disabled']} lost joint-frames -> "
-                    + ", ".join(p for p in (blend, bvh, sheet) if p))
+            notes = [f"{summary['frames']} frames", f"focal {summary['focal_px']:.0f} px",
+                     f"{summary['disabled']} lost joint-frames"]
+            if args.foot_contact:
+                notes.append(f"{summary['planted']} planted foot-frames")
+            if summary["target"]:
+                notes.append(f"retargeted onto {summary['target']}")
+            text = (", ".join(notes) + " -> "
+                    + ", ".join(job[k] for k in ("blend", "bvh", "fbx", "sheet") if job[k]))
             results.append((name, True, text, time.monotonic() - start))
     failed = sum(not ok for _n, ok, _t, _s in results)
     print(f"vidmocap: {len(results)} clip(s): {len(results) - failed} converted, {failed} failed",

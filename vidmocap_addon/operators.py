@@ -209,6 +209,9 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
             wm.progress_end()
         text = (f"Keyed {len(skeleton.frames)} frames, focal "
                 f"{clip.tracking.camera.focal_length:.1f} mm")
+        contact = skeleton.extra.get("foot_contact")
+        if contact:
+            text += f", feet pinned on {sum(map(sum, contact['contact']))} planted foot-frames"
         clip.vidmocap.status = text
         self.report({'INFO'}, text)
         return {'FINISHED'}

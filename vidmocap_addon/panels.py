@@ -37,6 +37,7 @@ class VIDMOCAP_PT_main(bpy.types.Panel):
         box = layout.box()
         box.label(text="Subject", icon='ARMATURE_DATA')
         box.prop(settings, "height_m")
+        box.prop(settings, "foot_contact")
 
         col = layout.column(align=True)
         col.scale_y = 1.3

@@ -1,11 +1,12 @@
 """Build Skeleton (solve + armature) and the whole clip -> .blend conversion used headless."""
 
+import dataclasses
 import os
 
 import bpy
 import numpy as np
 
-from . import armature, clip_data, preview_render, tracking
+from . import armature, clip_data, export, preview_render, retarget, tracking
 from .core_access import core_module, vidmocap_error
 
 SHEET_FRAMES = 4  # clip frames on the --sheet preview
@@ -50,9 +51,32 @@ def solve_clip(clip, *, progress=None):
     return skeleton
 
 
+def clean_feet(skeleton, fps):
+    """The skeleton with its planted feet pinned (core.foot_contact.clean_foot_contact on the
+    world joints: no sliding, no sinking while a foot stands; only knees and ankles move).
+
+    Returns a new Skeleton3D (camera-space xyz, as the solve's) whose extra also holds
+    "foot_contact": {"contact": (F, 2) bool lists, left then right, "floor_z": planted ankle
+    height, m}.
+    """
+    fc = core_module("foot_contact")
+    result = fc.clean_foot_contact(armature.world_joints(skeleton), fps)
+    world = skeleton.extra["world"]
+    r = np.asarray(world["R_cam_to_world"], dtype=np.float64).reshape(3, 3)
+    t = np.asarray(world["t_cam_to_world"], dtype=np.float64).reshape(3)
+    # X_world = R X_cam + t  =>  X_cam = R^-1 (X_world - t)
+    xyz = (result.joints - t) @ np.linalg.inv(r).T
+    extra = dict(skeleton.extra, foot_contact={"contact": result.contact.tolist(),
+                                               "floor_z": float(result.floor_z)})
+    return dataclasses.replace(skeleton, xyz=xyz, extra=extra)
+
+
 def build_skeleton(context, clip, *, progress=None):
-    """Solve and create or update the clip's keyed armature; returns (armature object, Skeleton3D)."""
+    """Solve and create or update the clip's keyed armature; returns (armature object, the
+    Skeleton3D keyed: after the foot-contact clean-up when the clip's Foot Contact is on)."""
     skeleton = solve_clip(clip, progress=progress)
+    if clip.vidmocap.foot_contact:
+        skeleton = clean_feet(skeleton, float(clip.fps or 30.0))
     obj = armature.build(context, clip, skeleton, height_m=clip.vidmocap.height_m)
     return obj, skeleton
 
@@ -85,11 +109,16 @@ def reset_file():
         bpy.data.batch_remove(list(collection))
 
 
-def save_blend(path):
-    """Save the open file as ``path`` atomically (a temporary file renamed into place)."""
+def _temporary_path(path):
+    """A hidden file beside ``path`` with the same ending (exporters check it), folder made."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    tmp = os.path.join(folder, f".tmp-{os.getpid()}-{os.path.basename(path)}")
+    return os.path.join(folder, f".tmp-{os.getpid()}-{os.path.basename(path)}")
+
+
+def save_blend(path):
+    """Save the open file as ``path`` atomically (a temporary file renamed into place)."""
+    tmp = _temporary_path(path)
     try:
         bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=True)
         os.replace(tmp, path)
@@ -98,17 +127,44 @@ def save_blend(path):
             os.unlink(tmp)
 
 
-def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=None,
-            sheet_path=None, keyframes_path=None, height_m=None, focal_mm=None, sensor_mm=None,
-            focal_px=None, progress=None):
-    """One clip + its frame-one markers -> a .blend with the keyed armature (and a BVH, and a
-    sheet PNG of clip frames beside renders from a second camera: preview_render).
+def parse_rig_spec(spec):
+    """(FILE.blend, ARMATURE) from ``--retarget FILE.blend:ARMATURE``; split after the last
+    ".blend:", so drive letters and colons in object names are fine. Raises VidmocapError."""
+    at = spec.lower().rfind(".blend:")
+    if at < 0 or not spec[at + len(".blend:"):]:
+        raise vidmocap_error()(f"--retarget {spec!r}: give FILE.blend:ARMATURE")
+    return spec[:at + len(".blend")], spec[at + len(".blend:"):]
 
-    Returns a summary dict: {"frames": n, "focal_px": f, "disabled": k}. Raises VidmocapError for
-    bad input, before anything is written.
+
+def _check_export_path(path, suffix):
+    if not path.lower().endswith(suffix):
+        raise vidmocap_error()(f"{path}: the file name must end in {suffix}")
+
+
+def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=None,
+            sheet_path=None, fbx_path=None, keyframes_path=None, height_m=None, focal_mm=None,
+            sensor_mm=None, focal_px=None, foot_contact=True, rig=None, in_place=False,
+            progress=None):
+    """One clip + its frame-one markers -> a .blend with the keyed armature; optionally a sheet
+    PNG of clip frames beside renders from a second camera (preview_render), the motion
+    retargeted onto a rig from another .blend, and BVH / FBX files.
+
+    foot_contact: pin planted feet (the VidMocap skeleton's, and the rig's when retargeting);
+    rig: (FILE.blend, ARMATURE) to append and retarget onto (retarget.retarget_scene;
+    in_place drops its root's horizontal travel); bvh_path / fbx_path: the retargeted rig when
+    ``rig`` is given, else the VidMocap skeleton (BVH of the skeleton: core.bvh, Y up; of a rig:
+    export.export_bvh, the rig's own space).
+
+    Returns a summary dict: {"frames": n, "focal_px": f, "disabled": k, "planted": planted
+    joint-frames of the feet (0 with foot_contact off), "target": rig object name or None}.
+    Raises VidmocapError for bad input. Every file is written under a temporary name and renamed
+    into place only once all of them are written: a failure leaves none behind.
     """
     formats = core_module("formats")
     bvh = core_module("bvh") if bvh_path else None  # fail before any work, not after the .blend
+    for path, suffix in ((bvh_path, ".bvh"), (fbx_path, ".fbx"), (sheet_path, ".png")):
+        if path:
+            _check_export_path(path, suffix)
     markers = formats.read_markers(markers_path)
     keyframes = formats.read_keyframes(keyframes_path) if keyframes_path else {}
     reset_file()
@@ -122,6 +178,7 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     for frame, points in keyframes.items():
         formats.check_inside(points, size, keyframes_path, frame)
     settings = clip.vidmocap
+    settings.foot_contact = foot_contact
     if height_m is not None:
         settings.height_m = height_m
     if focal_px is not None or focal_mm is not None:
@@ -137,14 +194,42 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
         _place_keyframe(clip, frame - clip.frame_offset, points)
     _frames, disabled = tracking.track_through(clip, progress=progress)
     obj, skeleton = build_skeleton(context, clip)
-    if sheet_path:
-        preview_render.render_preview(context.scene, obj, clip_data.video_path(clip), sheet_path,
-                                      frames=SHEET_FRAMES)
-    save_blend(out_blend)
-    if bvh_path:
-        bvh.write_bvh(bvh_path, skeleton, fps=float(clip.fps or 30.0))
+    written = []  # (temporary path, final path)
+
+    def write(path, writer):
+        tmp = _temporary_path(path)
+        written.append((tmp, path))
+        writer(tmp)
+
+    try:
+        if sheet_path:  # the VidMocap body alone, before a rig joins the scene
+            write(sheet_path, lambda path: preview_render.render_preview(
+                context.scene, obj, clip_data.video_path(clip), path, frames=SHEET_FRAMES))
+        target = None
+        if rig:
+            target = export.load_armature(rig[0], rig[1], context.scene)
+            retarget.retarget_scene(context.scene, obj, target, in_place=in_place,
+                                    foot_contact=foot_contact, view_layer=context.view_layer)
+        if bvh_path and target is None:
+            write(bvh_path, lambda path: bvh.write_bvh(path, skeleton,
+                                                       fps=float(clip.fps or 30.0)))
+        elif bvh_path:
+            write(bvh_path, lambda path: export.export_bvh(path, target, scene=context.scene))
+        if fbx_path:
+            write(fbx_path, lambda path: export.export_fbx(
+                path, obj if target is None else target, scene=context.scene))
+        save_blend(out_blend)
+        for tmp, path in written:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _path in written:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    contact = skeleton.extra.get("foot_contact")
     return {"frames": int(len(skeleton.frames)), "focal_px": float(skeleton.focal_px),
-            "disabled": int(disabled)}
+            "disabled": int(disabled),
+            "planted": int(np.sum(contact["contact"])) if contact else 0,
+            "target": target.name if target is not None else None}
 
 
 def _place_keyframe(clip, clip_frame, points):

@@ -15,6 +15,12 @@ class VIDMOCAP_PG_clip(bpy.types.PropertyGroup):
         description="Estimate the focal length from the clip (bone lengths that stay constant); "
                     "off: use the clip camera's focal length and sensor width",
         default=True)
+    foot_contact: BoolProperty(
+        name="Foot Contact",
+        description="Build Skeleton pins each planted foot: no sliding, no sinking into the "
+                    "floor while it stands (knees and ankles move; hips, trunk and hands are "
+                    "left alone). Off: the raw solve",
+        default=True)
     lost_below: FloatProperty(
         name="Disable Below", description="Tracked markers whose confidence is below this are "
                                           "written disabled (the tracker lost the joint there)",
