@@ -1,0 +1,407 @@
+"""The morph-block similarity of the paper's equations 3-5 and the search path of figure 4.
+
+A feature morph-block A = {(x, y), m, n, theta} (section 3.1, figure 5): (x, y) is where one side
+of the block meets its middle line (the anchor joint), m the block's height along the middle line,
+n its width across it, theta the angle of the middle line to the X axis (image pixels, y down, so
+a positive theta turns clockwise on screen). The block is sampled on a sub-pixel grid of
+``rows`` x ``cols`` points, by bilinear interpolation, all candidate blocks at once with one
+``cv2.remap`` over the stacked grids. Beyond the paper a block may run past its tip joint by
+``extension`` x m (a limb block then holds the hand or foot, which pins its length down).
+
+    diff_ij = W_R |X_ij[R] - X'_ij[R]| + W_G |...G...| + W_B |...B...|            (3)
+    S = 1 / (W_1 sum_{b1} diff_ij + W_2 sum_{b2} diff_ij)                        (4)
+    (i, j) in b1 iff m/4 <= i <= 3m/4 and n/4 <= j <= 3n/4, else in b2          (5)
+
+Here the sums are divided by the total region weight, so S = 1 / D with D the weighted mean
+difference per sub-pixel, comparable between blocks of different sizes. Optionally a share of D
+is computed on zero-mean colours (each block's mean colour removed), which survives changes of
+lighting.
+
+The search (figure 4) visits square rings of growing radius around a predicted point and stops
+when a whole ring brings no better similarity; it then repeats at half the step around the best
+point down to a sub-pixel step.
+"""
+
+import functools
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BlockShape:
+    """How a block is sampled and weighted.
+
+    rows, cols: sub-pixel grid size along / across the middle line; extension: how far past
+    its tip (x m) the block runs; centre_weight, margin_weight: W_1, W_2 of equation 4;
+    rgb_weights: (W_R, W_G, W_B) of equation 3.
+    """
+    rows: int
+    cols: int
+    extension: float = 0.0
+    centre_weight: float = 2.0
+    margin_weight: float = 1.0
+    rgb_weights: tuple = (1.0, 1.0, 1.0)
+
+
+def region_weights(rows, cols, centre_weight, margin_weight):
+    """Equation 5: (rows, cols) float32, W_1 on the centre region b1 and W_2 on the margin b2."""
+    i = np.arange(rows)[:, None]
+    j = np.arange(cols)[None, :]
+    # (i, j) in b1  iff  m/4 <= i <= 3m/4  and  n/4 <= j <= 3n/4   (grid indices scaled to 0..m)
+    fi = i * (rows / max(rows - 1, 1))
+    fj = j * (cols / max(cols - 1, 1))
+    centre = (fi >= rows / 4) & (fi <= 3 * rows / 4) & (fj >= cols / 4) & (fj <= 3 * cols / 4)
+    return np.where(centre, centre_weight, margin_weight).astype(np.float32)
+
+
+_REMAP_MAX_ROWS = 32000
+
+
+@functools.lru_cache(maxsize=256)
+def _unit_grid(rows, cols, extension):
+    """Row fractions (rows, 1) from 0 to 1 + extension and column fractions (1, cols) -1/2..1/2."""
+    return (np.linspace(0.0, 1.0 + extension, rows)[:, None],
+            np.linspace(-0.5, 0.5, cols)[None, :])
+
+
+def block_grids(anchor, theta, length, width, shape):
+    """Sub-pixel sample points of K blocks, stacked for one ``cv2.remap``.
+
+    anchor: (K, 2) pixels; theta: (K,) radians; length m: (K,) pixels; width n: (K,) pixels.
+    Row i runs from the anchor (i = 0) to (1 + extension) m along the middle line; column j
+    from -n/2 to +n/2 across it. Returns map_x, map_y: (K * rows, cols) float32.
+    """
+    anchor = np.asarray(anchor, np.float64).reshape(-1, 2)
+    k = len(anchor)
+    theta = np.asarray(theta, np.float64).reshape(-1) * np.ones(k)
+    length = np.asarray(length, np.float64).reshape(-1) * np.ones(k)
+    width = np.asarray(width, np.float64).reshape(-1) * np.ones(k)
+    along, across = _unit_grid(shape.rows, shape.cols, shape.extension)
+    # t_i = i / (rows - 1) * (1 + e) m,   s_j = (j / (cols - 1) - 1/2) n
+    t = along[None] * length[:, None, None]
+    s = across[None] * width[:, None, None]
+    # u = (cos theta, sin theta) along the middle line, v = (-sin theta, cos theta) across it
+    cos_t, sin_t = np.cos(theta)[:, None, None], np.sin(theta)[:, None, None]
+    # X_ij = (x, y) + t_i u + s_j v
+    map_x = anchor[:, 0, None, None] + t * cos_t - s * sin_t
+    map_y = anchor[:, 1, None, None] + t * sin_t + s * cos_t
+    return (map_x.reshape(-1, shape.cols).astype(np.float32),
+            map_y.reshape(-1, shape.cols).astype(np.float32))
+
+
+def sample_blocks(image, map_x, map_y, rows):
+    """Bilinear colours of stacked grids: image (H, W, C) float32 -> (K, rows, cols, C) float32."""
+    chunk = (_REMAP_MAX_ROWS // rows) * rows  # cv2.remap maps must stay below 32767 rows
+    parts = [cv2.remap(image, map_x[i:i + chunk], map_y[i:i + chunk], cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_REPLICATE) for i in range(0, len(map_x), chunk)]
+    out = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    return out.reshape(-1, rows, map_x.shape[1], image.shape[2])
+
+
+def sample_block(image, anchor, theta, length, width, shape):
+    """One block's colours, (rows, cols, 3) float32 (a template / colour model)."""
+    map_x, map_y = block_grids(np.reshape(anchor, (1, 2)), theta, length, width, shape)
+    return sample_blocks(image, map_x, map_y, shape.rows)[0]
+
+
+def channel_weights_bgr(rgb_weights):
+    """(W_R, W_G, W_B) -> weights in OpenCV's B, G, R channel order, (3,) float32."""
+    w_r, w_g, w_b = rgb_weights
+    return np.array([w_b, w_g, w_r], dtype=np.float32)
+
+
+def block_difference(template, samples, weights, channel_weights, zero_mean_share=0.0):
+    """Weighted mean difference D of K candidate blocks to a template (equations 3-5, S = 1/D).
+
+    template: (rows, cols, 3); samples: (K, rows, cols, 3); weights: (rows, cols) from
+    ``region_weights``; channel_weights: (3,) BGR order; zero_mean_share: share of D computed on
+    colours with each block's weighted mean removed. Returns (K,) float64, colour units (0..255).
+    """
+    wsum = float(weights.sum())
+    # diff_ij = sum_c W_c |X_ij[c] - X'_ij[c]|                                      (3)
+    diff = np.abs(samples - template[None]) @ channel_weights
+    # D = (W_1 sum_b1 diff + W_2 sum_b2 diff) / (W_1 |b1| + W_2 |b2|),  S = 1 / D     (4, 5)
+    plain = np.tensordot(diff, weights, axes=([1, 2], [0, 1])) / wsum
+    if zero_mean_share <= 0.0:
+        return plain.astype(np.float64)
+    # mean colour of each block, weighted as in equation 5
+    mean_t = np.tensordot(weights, template, axes=([0, 1], [0, 1])) / wsum
+    mean_s = np.tensordot(samples, weights, axes=([1, 2], [0, 1])) / wsum
+    # the same D on zero-mean colours: X - mean(X) against X' - mean(X')
+    centred = samples - (mean_s - mean_t)[:, None, None, :]
+    diff0 = np.abs(centred - template[None]) @ channel_weights
+    zero_mean = np.tensordot(diff0, weights, axes=([1, 2], [0, 1])) / wsum
+    return ((1.0 - zero_mean_share) * plain + zero_mean_share * zero_mean).astype(np.float64)
+
+
+def similarity(difference, floor=1e-6):
+    """Equation 4's S = 1 / D (larger is more similar)."""
+    return 1.0 / np.maximum(difference, floor)
+
+
+@functools.lru_cache(maxsize=128)
+def ring_offsets(radius):
+    """Integer offsets (N, 2) on the square ring at Chebyshev distance ``radius`` (figure 4).
+
+    Ring 0 is the centre; ring r holds 8 r points, in spiral (clockwise from the top-left) order.
+    The array is cached and read-only.
+    """
+    if radius == 0:
+        out = np.zeros((1, 2))
+        out.flags.writeable = False
+        return out
+    r = radius
+    top = [(dx, -r) for dx in range(-r, r)]
+    right = [(r, dy) for dy in range(-r, r)]
+    bottom = [(dx, r) for dx in range(r, -r, -1)]
+    left = [(-r, dy) for dy in range(r, -r, -1)]
+    out = np.array(top + right + bottom + left, dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
+@dataclass
+class SearchResult:
+    """Best point (2,), its cost (lower is better), the extra values cost_fn returned for it,
+    the number of candidates evaluated and the rings walked at the coarsest step."""
+    point: np.ndarray
+    cost: float
+    extra: object
+    evaluated: int
+    rings: int
+
+
+def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.25,
+                refine_rings=2):
+    """Search path of figure 4 with the paper's stopping rule, then coarse-to-fine refinement.
+
+    cost_fn(points (K, 2), level) -> (costs (K,), extras (K, ...) array or None); lower cost is
+    better (cost = 1 / S); ``level`` is 0 on the coarse walk and n on the n-th halving of the
+    step. Rings of growing radius (``step`` pixels apart) are visited around ``centre``; after ring ``min_rings`` the walk stops as soon as one whole ring brings no better cost, or at
+    ``max_rings``. The search then repeats around the best point with the step halved (at most
+    ``refine_rings`` rings, same stopping rule) until the step is below ``final_step``.
+    """
+    centre = np.asarray(centre, np.float64).reshape(2)
+    min_rings = min(min_rings, max_rings)
+    first = np.vstack([ring_offsets(r) for r in range(min_rings + 1)])
+    costs, extras = cost_fn(centre + first * step, 0)
+    k = int(np.argmin(costs))
+    best_point, best_cost = centre + first[k] * step, float(costs[k])
+    best_extra = None if extras is None else extras[k]
+    evaluated = len(first)
+    rings = min_rings
+    for r in range(min_rings + 1, max_rings + 1):
+        offsets = ring_offsets(r)
+        costs, extras = cost_fn(centre + offsets * step, 0)
+        evaluated += len(offsets)
+        rings = r
+        k = int(np.argmin(costs))
+        if costs[k] >= best_cost:
+            break  # a whole ring without a better similarity: stop (section 3.1)
+        best_point, best_cost = centre + offsets[k] * step, float(costs[k])
+        best_extra = None if extras is None else extras[k]
+    level_step, level = step / 2.0, 1
+    while level_step >= final_step:
+        around = best_point.copy()
+        for r in range(1, refine_rings + 1):
+            offsets = ring_offsets(r)
+            costs, extras = cost_fn(around + offsets * level_step, level)
+            evaluated += len(offsets)
+            k = int(np.argmin(costs))
+            if costs[k] >= best_cost:
+                break
+            best_point, best_cost = around + offsets[k] * level_step, float(costs[k])
+            best_extra = None if extras is None else extras[k]
+        level_step, level = level_step / 2.0, level + 1
+    return SearchResult(point=best_point, cost=best_cost, extra=best_extra, evaluated=evaluated,
+                        rings=rings)
+
+
+class BlockModel:
+    """The colour model of one body part: the first-frame template kept as an anchor beside a
+    template adapted by linear weighting (section 3.1, "linear weight to update the colour model").
+
+    shape: BlockShape; first: (rows, cols, C) float32, the block sampled on the marked frame
+    (C = 3 colours, or 4 when the image carries a foreground-probability channel in 0..1);
+    anchor_share: share of D measured against the first-frame template (the rest against the
+    adapted one); zero_mean_share: see ``block_difference``; foreground_weight: with a 4th
+    channel, D grows by foreground_weight x the share of the block's middle line whose
+    foreground probability is below 1/2 (hinged: 1 - 2 p, clipped to 0..1), so a block that
+    slid onto the background looks less similar.
+    """
+
+    def __init__(self, shape, first, *, anchor_share=0.5, zero_mean_share=0.0,
+                 foreground_weight=0.0):
+        self.shape = shape
+        self.first = first.astype(np.float32).copy()
+        self.adapted = self.first.copy()
+        self.anchor_share = float(anchor_share)
+        self.zero_mean_share = float(zero_mean_share)
+        self.foreground_weight = float(foreground_weight)
+        self.weights = region_weights(shape.rows, shape.cols, shape.centre_weight,
+                                      shape.margin_weight)
+        self.channel_weights = channel_weights_bgr(shape.rgb_weights)
+        # equations 3-5 flattened: D = |X - X'| . w with w_ijc = W_region(i,j) W_c / sum W_region
+        wn = (self.weights / self.weights.sum()).ravel()
+        self._w_pixel = wn.astype(np.float32)                                   # (N,)
+        self._w_flat = np.outer(wn, self.channel_weights).ravel().astype(np.float32)  # (N*3,)
+        self._shares = np.array([self.anchor_share, 1.0 - self.anchor_share], np.float32)
+        middle = np.zeros((shape.rows, shape.cols), np.float32)
+        middle[:, (shape.cols - 1) // 2: shape.cols // 2 + 1] = 1.0
+        self._w_middle = (middle / middle.sum()).ravel()
+        self._stack_templates()
+
+    def _stack_templates(self):
+        n = self.shape.rows * self.shape.cols
+        self._templates = np.stack([self.first[..., :3], self.adapted[..., :3]]).reshape(2, n, 3)
+        self._template_means = np.einsum("tnc,n->tc", self._templates, self._w_pixel)
+
+    def difference(self, samples):
+        """D (K,) of candidate blocks (K, rows, cols, C) against the model (S = 1 / D)."""
+        k = samples.shape[0]
+        n = self.shape.rows * self.shape.cols
+        colours = samples[..., :3].reshape(k, n, 3)
+        # X_ij - X'_ij for both templates: (K, 2, N, 3)
+        delta = colours[:, None] - self._templates[None]
+        if self.zero_mean_share > 0.0:
+            # remove each block's weighted mean colour: (K, 2, 3)
+            # mean(X) - mean(X'): (K, 2, 3)
+            shift = (np.einsum("knc,n->kc", colours, self._w_pixel)[:, None, :]
+                     - self._template_means[None])
+            plain = np.abs(delta).reshape(k, 2, n * 3) @ self._w_flat     # (K, 2)
+            delta -= shift[:, :, None, :]
+            zero_mean = np.abs(delta, out=delta).reshape(k, 2, n * 3) @ self._w_flat
+            z = self.zero_mean_share
+            d = (1.0 - z) * plain + z * zero_mean
+        else:
+            d = np.abs(delta).reshape(k, 2, n * 3) @ self._w_flat
+        # D = a D(first) + (1 - a) D(adapted)
+        out = d @ self._shares
+        if self.foreground_weight > 0.0 and samples.shape[-1] > 3:
+            # share of the middle line lying on background colours (p_fg < 1/2), hinged so a
+            # block is never pulled towards the body's bulk, only pushed off the background
+            fg = samples[..., 3].reshape(k, n)
+            off_body = np.clip(1.0 - 2.0 * fg, 0.0, 1.0) @ self._w_middle
+            out = out + self.foreground_weight * off_body
+        return out.astype(np.float64)
+
+    def adapt(self, sample, rate):
+        """Linear weighting: adapted = (1 - rate) adapted + rate sample."""
+        self.adapted = ((1.0 - rate) * self.adapted + rate * sample).astype(np.float32)
+        self._stack_templates()
+
+    def reset_adapted(self, sample):
+        """Start the adapted template afresh from ``sample`` (an artist's keyframe)."""
+        self.adapted = sample.astype(np.float32).copy()
+        self._stack_templates()
+
+
+def search_free_block(image, model, *, anchor, theta, length, width_per_length, step, max_rings,
+                      min_rings=1, d_theta=np.radians(6.0), d_length=0.06, final_step=0.25,
+                      refine_rings=2, extra_cost=None):
+    """Find a block free in position, angle, length and width around a prediction (section 3.1).
+
+    image: (H, W, 3) float32; model: BlockModel; anchor (2,), theta (rad), length (px): the
+    predicted block; width n = width_per_length * m (height and width zoom in proportion);
+    for every point on the search path the blocks (theta, m), (theta +- d_theta, m) and
+    (theta, m (1 +- d_length)) are formed (d_theta, d_length halve on every refinement level,
+    re-centred on the best block so far).
+    extra_cost(anchors (K, 2), thetas (K,), lengths (K,)) -> (K,) is added to D (priors).
+    Returns SearchResult with point = anchor and extra = (theta, length).
+    """
+    best = {"theta": float(theta), "length": float(length), "cost": np.inf}
+    # the block itself and its four neighbours in (theta, m): a cross, not the full 3 x 3
+    grid = np.array([(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)], dtype=np.float64)
+
+    def cost_fn(points, level):
+        scale = 0.5 ** level
+        thetas = best["theta"] + grid[:, 0] * d_theta * scale
+        lengths = best["length"] * (1.0 + grid[:, 1] * d_length * scale)
+        k, v = len(points), len(grid)
+        anchors = np.repeat(points, v, axis=0)
+        th = np.tile(thetas, k)
+        ln = np.tile(lengths, k)
+        map_x, map_y = block_grids(anchors, th, ln, width_per_length * ln, model.shape)
+        cost = model.difference(sample_blocks(image, map_x, map_y, model.shape.rows))
+        if extra_cost is not None:
+            cost = cost + extra_cost(anchors, th, ln)
+        cost = cost.reshape(k, v)
+        pick = np.argmin(cost, axis=1)
+        per_point = cost[np.arange(k), pick]
+        i = int(np.argmin(per_point))
+        if per_point[i] < best["cost"]:
+            best.update(cost=float(per_point[i]), theta=float(thetas[pick[i]]),
+                        length=float(lengths[pick[i]]))
+        extras = np.stack([thetas[pick], lengths[pick]], axis=1)
+        return per_point, extras
+
+    return ring_search(cost_fn, anchor, step=step, max_rings=max_rings, min_rings=min_rings,
+                       final_step=final_step, refine_rings=refine_rings)
+
+
+def anchored_block_params(anchor, tips):
+    """theta (K,) and m (K,) of blocks from a fixed anchor (2,) to tip points (K, 2)."""
+    delta = np.asarray(tips, np.float64) - np.asarray(anchor, np.float64)[None]
+    return np.arctan2(delta[:, 1], delta[:, 0]), np.hypot(delta[:, 0], delta[:, 1])
+
+
+def search_anchored_block(image, model, *, anchor, tip, width, step, max_rings, min_rings=1,
+                          final_step=0.25, refine_rings=2, width_per_length=None,
+                          extra_cost=None):
+    """Find the tip of a block whose anchor is fixed at its tracked parent joint (section 3.2).
+
+    The search path runs over the tip (the child joint); each tip point fixes theta and m of
+    the block from ``anchor``. Width n = ``width`` px, or width_per_length * m when given.
+    extra_cost(tips (K, 2), thetas (K,), lengths (K,)) -> (K,) is added to D.
+    Returns SearchResult with point = tip and extra = (theta, length).
+    """
+    anchor = np.asarray(anchor, np.float64).reshape(2)
+
+    def cost_fn(points, level):
+        thetas, lengths = anchored_block_params(anchor, points)
+        lengths = np.maximum(lengths, 1e-3)
+        widths = width_per_length * lengths if width_per_length is not None else width
+        anchors = np.broadcast_to(anchor, points.shape)
+        map_x, map_y = block_grids(anchors, thetas, lengths, widths, model.shape)
+        cost = model.difference(sample_blocks(image, map_x, map_y, model.shape.rows))
+        if extra_cost is not None:
+            cost = cost + extra_cost(points, thetas, lengths)
+        return cost, np.stack([thetas, lengths], axis=1)
+
+    return ring_search(cost_fn, tip, step=step, max_rings=max_rings, min_rings=min_rings,
+                       final_step=final_step, refine_rings=refine_rings)
+
+
+def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width, lower_width,
+                        step, max_rings, min_rings=1, final_step=0.25, refine_rings=2,
+                        extra_cost=None):
+    """Re-find a middle joint (elbow, knee) with both of its blocks: the upper block from
+    ``anchor`` to the joint and the lower block from the joint to the found ``tip``.
+
+    The cost of a candidate joint is D_upper + D_lower (a two-block morph match: both ends of
+    the lower bone are then solved together). upper, lower: BlockModel; widths in pixels;
+    extra_cost(points (K, 2), thetas (K,), lengths (K,)) -> (K,) priors on the upper block.
+    Returns SearchResult with point = the joint and extra = (theta, length) of the upper block.
+    """
+    anchor = np.asarray(anchor, np.float64).reshape(2)
+    tip = np.asarray(tip, np.float64).reshape(2)
+
+    def cost_fn(points, level):
+        th_up, ln_up = anchored_block_params(anchor, points)
+        ln_up = np.maximum(ln_up, 1e-3)
+        to_tip = tip[None] - points
+        th_lo = np.arctan2(to_tip[:, 1], to_tip[:, 0])
+        ln_lo = np.maximum(np.hypot(to_tip[:, 0], to_tip[:, 1]), 1e-3)
+        map_x, map_y = block_grids(np.broadcast_to(anchor, points.shape), th_up, ln_up,
+                                   upper_width, upper.shape)
+        cost = upper.difference(sample_blocks(image, map_x, map_y, upper.shape.rows))
+        map_x, map_y = block_grids(points, th_lo, ln_lo, lower_width, lower.shape)
+        cost = cost + lower.difference(sample_blocks(image, map_x, map_y, lower.shape.rows))
+        if extra_cost is not None:
+            cost = cost + extra_cost(points, th_up, ln_up)
+        return cost, np.stack([th_up, ln_up], axis=1)
+
+    return ring_search(cost_fn, joint, step=step, max_rings=max_rings, min_rings=min_rings,
+                       final_step=final_step, refine_rings=refine_rings)

@@ -1,0 +1,546 @@
+"""The 2D joint tracker (section 3): frame-one markers in, 16 tracked joints per frame out.
+
+Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
+1. each part's constant-acceleration Kalman filter (equations 1-2, ``kalman.py``) predicts its
+   tip; the head filter runs on head_top's image position, every other filter on the tip's
+   offset from its anchor joint, so a child moves with its already tracked parent;
+2. the part's morph-block (equations 3-5, ``morph_block.py``) is searched along the ring path
+   of figure 4 around the prediction, anchored at the tracked parent joint; the cost is
+   D = 1/S plus mild priors (distance to the prediction, change of length, length limits);
+3. the colour model adapts by linear weighting while the match is reliable; the first-frame
+   template is kept beside the adapted one against drift.
+Reliability is the similarity S relative to the part's typical S (``confidence`` in [0, 1]);
+runs of unreliable frames between reliable ones are linearly interpolated (section 3.2).
+
+Artist corrections (keyframes, any subset of joints on later frames) are honoured: on a
+keyframe the keyed joints are fixed and their children are tracked from them, the tracker's
+state restarts from there, and the difference between the corrected and the uncorrected frame
+is spread linearly over the frames since the previous keyframe, so the run meets the keyframe
+without a jump.
+
+Frames are streamed from ``source.frames(first, last)``; only the joint positions are kept.
+"""
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import VidmocapError
+from .formats import Tracks
+from .kalman import ConstantAccelerationKalman
+from .morph_block import (BlockModel, BlockShape, sample_block, search_anchored_block,
+                          search_free_block, search_middle_joint)
+from .skeleton import JOINT_INDEX, JOINTS
+from .track_colour import ForegroundModel, body_mask
+from .track_plan import PARTS, anatomical_length
+
+HEAD_TOP = JOINT_INDEX["head_top"]
+NECK = JOINT_INDEX["neck"]
+CHEST = JOINT_INDEX["chest"]
+PELVIS = JOINT_INDEX["pelvis"]
+MIDDLE_JOINTS = tuple(JOINT_INDEX[n] for n in ("elbow_l", "elbow_r", "knee_l", "knee_r"))
+
+
+@dataclass
+class TrackerOptions:
+    """Tunables of the tracker (all generic: nothing here is fitted to one clip).
+
+    presmooth_sigma: Gaussian blur (px) of each frame before matching (sensor noise);
+    sample_spacing_px, max_rows, max_cols: sub-pixel grid of a block (one sample per
+        ``sample_spacing_px`` of the frame-one block, capped);
+    step_ratio: coarse ring step as a fraction of the part's anatomical length;
+    min_rings: rings always walked before the stopping rule applies; final_step_px: finest step;
+    refine_rings: rings walked at each finer step of the coarse-to-fine refinement;
+    search_scale: multiplies every part's search radius (``track_plan.Part.search_ratio``);
+    anchor_share: share of D measured against the first-frame template;
+    foreground_weight: how much D grows (colour units) for a block wholly on background colours
+        (``track_colour.ForegroundModel``; 0 switches the model off);
+    zero_mean_share: share of D measured on zero-mean colours (lighting changes);
+    adapt_rate: linear-weighting rate of the colour model on reliable frames;
+    prediction_weight, length_weight: prior costs (x the part's typical D) for the squared
+        distance to the prediction and the squared change of length, both over the part length;
+    reference_length_weight: prior cost (x typical D) of the squared log ratio of the length to
+        the marked frame's length (times the body's image scale): stops a joint sliding along
+        a weakly textured limb;
+    kalman_q, kalman_r: acceleration and measurement noise variances of equations 1-2;
+    reliable_ratio: a joint-frame is reliable when S >= reliable_ratio x the part's typical S;
+    max_gap: longest run of unreliable frames that is interpolated (section 3.2);
+    interpolate: whether ``result()`` interpolates those runs at all;
+    refine_middle_joints: re-find each elbow and knee with its upper and lower blocks together
+        once the wrist / ankle below it is found.
+    """
+    presmooth_sigma: float = 1.5
+    sample_spacing_px: float = 2.5
+    max_rows: int = 16
+    max_cols: int = 8
+    step_ratio: float = 0.12
+    min_rings: int = 2
+    search_scale: float = 1.0
+    final_step_px: float = 0.5
+    refine_rings: int = 1
+    foreground_weight: float = 30.0
+    anchor_share: float = 0.5
+    zero_mean_share: float = 0.3
+    adapt_rate: float = 0.1
+    prediction_weight: float = 0.5
+    length_weight: float = 1.0
+    reference_length_weight: float = 2.0
+    kalman_q: float = 0.5
+    kalman_r: float = 1.0
+    reliable_ratio: float = 0.6
+    max_gap: int = 6
+    interpolate: bool = True
+    refine_middle_joints: bool = False
+
+
+def _unit(theta):
+    return np.array([np.cos(theta), np.sin(theta)])
+
+
+def _trunk_frame(neck, pelvis):
+    """Origin, axis u (neck -> pelvis), normal v and length of the trunk segment."""
+    axis = pelvis - neck
+    length = max(float(np.hypot(*axis)), 1e-6)
+    u = axis / length
+    return neck, u, np.array([-u[1], u[0]]), length
+
+
+def _to_trunk(point, frame):
+    origin, u, v, length = frame
+    d = point - origin
+    return np.array([d @ u, d @ v]) / length
+
+
+def _from_trunk(local, frame):
+    origin, u, v, length = frame
+    return origin + length * (local[0] * u + local[1] * v)
+
+
+def _pixels_per_height(xy):
+    """Image pixels per unit of body height, from the marked frame's bone lengths.
+
+    Foreshortening only shortens a bone, so the upper quartile of the per-bone ratios is used.
+    """
+    pairs = [("head_top", "neck"), ("neck", "pelvis"), ("shoulder_l", "elbow_l"),
+             ("elbow_l", "wrist_l"), ("shoulder_r", "elbow_r"), ("elbow_r", "wrist_r"),
+             ("hip_l", "knee_l"), ("knee_l", "ankle_l"), ("hip_r", "knee_r"),
+             ("knee_r", "ankle_r")]
+    ratios = [np.hypot(*(xy[JOINT_INDEX[b]] - xy[JOINT_INDEX[a]])) / anatomical_length(a, b)
+              for a, b in pairs]
+    return float(np.percentile(ratios, 75))
+
+
+class _PartState:
+    """Tracking state of one part: its Kalman filter, colour model and running statistics."""
+
+    def __init__(self, part, length_px, width_px, model, kalman):
+        self.part = part
+        self.tip = JOINT_INDEX[part.tip]
+        self.anchor = JOINT_INDEX[part.anchor]
+        self.length_px = length_px          # anatomical length on the marked frame, px
+        self.width_px = width_px            # block width on the marked frame, px
+        self.model = model
+        self.kalman = kalman
+        self.recent_d = deque(maxlen=15)    # D of recent reliable matches
+        self.typical_d = None
+        self.prev_length = None
+        self.prev_theta = None
+        self.marked_length = None           # anchor-to-tip length on the marked frame, px
+
+    def typical(self, fallback):
+        return self.typical_d if self.typical_d is not None else fallback
+
+
+class TrackingRun:
+    """A tracking job that can be stepped (a Blender modal operator) or run through.
+
+    source: VideoSource (``core.video``); markers: Markers of frame ``first``; first, last:
+    1-based inclusive frame range (default: the marked frame to the clip's end);
+    keyframes: {frame: {joint: (x, y)}} artist corrections; options: TrackerOptions.
+    ``steps()`` yields (done, total) once per frame processed; ``result()`` returns a Tracks
+    of every frame finished so far.
+    """
+
+    def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
+        self.source = source
+        self.options = options or TrackerOptions()
+        self.first, self.last = source.frame_range(markers.frame if first is None else first, last)
+        if markers.frame != self.first:
+            raise VidmocapError(f"markers are on frame {markers.frame}, but tracking starts on "
+                                f"frame {self.first}")
+        if tuple(markers.image_size) != tuple(source.size):
+            raise VidmocapError(f"markers are for a {markers.image_size[0]}x"
+                                f"{markers.image_size[1]} image, the clip is "
+                                f"{source.size[0]}x{source.size[1]}")
+        self.keyframes = {}
+        for frame, points in (keyframes or {}).items():
+            for name in points:
+                if name not in JOINT_INDEX:
+                    raise VidmocapError(f"keyframe {frame}: unknown joint {name!r}")
+            if self.first <= int(frame) <= self.last and points:
+                self.keyframes[int(frame)] = {JOINT_INDEX[n]: np.asarray(p, np.float64)
+                                              for n, p in points.items()}
+        self.markers_xy = np.asarray(markers.xy, np.float64).copy()
+        self._limit = np.array(source.size, np.float64) - 0.5  # last pixel centre + 1/2
+        for j, p in self.keyframes.get(self.first, {}).items():
+            self.markers_xy[j] = p
+        self.frames = []
+        self.xy = []
+        self.confidence = []
+        self.keyed = []
+        self._last_key_row = 0
+        self.parts = None
+
+    @property
+    def total(self):
+        return self.last - self.first + 1
+
+    # -- set-up on the marked frame ----------------------------------------------------------
+
+    def _shape_for(self, part, length_px, width_px):
+        o = self.options
+        rows = int(np.clip(round((1.0 + part.extension) * length_px / o.sample_spacing_px), 6,
+                           o.max_rows))
+        cols = int(np.clip(round(width_px / o.sample_spacing_px), 3, o.max_cols))
+        return BlockShape(rows=rows, cols=cols, extension=part.extension,
+                          centre_weight=part.centre_weight, margin_weight=part.margin_weight)
+
+    def _start(self, image):
+        o = self.options
+        xy = self.markers_xy
+        self.px_per_height = _pixels_per_height(xy)
+        self.foreground = None
+        if o.foreground_weight > 0:
+            self.foreground = self._foreground_model(image, xy)
+        work, offset = self._working_image(image, xy)
+        self.trunk_length0 = max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 1.0)
+        self.chest_local = _to_trunk(xy[CHEST], _trunk_frame(xy[NECK], xy[PELVIS]))
+        self.parts = []
+        for part in PARTS:
+            anchor, tip = JOINT_INDEX[part.anchor], JOINT_INDEX[part.tip]
+            marked = float(np.hypot(*(xy[tip] - xy[anchor])))
+            anatomical = self.px_per_height * anatomical_length(part.anchor, part.tip)
+            length = max(marked, anatomical) if part.width_follows_length else anatomical
+            width = part.width_ratio * (marked if part.width_follows_length else anatomical)
+            shape = self._shape_for(part, length, width)
+            theta = float(np.arctan2(*(xy[tip] - xy[anchor])[::-1]))
+            template = sample_block(work, xy[anchor] - offset, theta, max(marked, 1.0), width,
+                                    shape)
+            model = BlockModel(shape, template, anchor_share=o.anchor_share,
+                               zero_mean_share=o.zero_mean_share,
+                               foreground_weight=o.foreground_weight)
+            start = xy[anchor] if part.anchor == "head_top" else xy[tip] - xy[anchor]
+            kalman = ConstantAccelerationKalman(start, q=o.kalman_q, r=o.kalman_r, p0=o.kalman_r)
+            state = _PartState(part, length, width, model, kalman)
+            state.prev_length, state.prev_theta = max(marked, 1.0), theta
+            state.marked_length = max(marked, 1.0)
+            self.parts.append(state)
+        keyed = np.zeros(len(JOINTS), bool)
+        keyed[list(self.keyframes.get(self.first, {}))] = True
+        self._append(self.first, xy.copy(), np.ones(len(JOINTS)), keyed)
+
+    def _foreground_model(self, image, xy):
+        """Colour model of body against background from the marked frame (track_colour); the
+        background sample reaches 1.2 torso lengths around the body."""
+        crop, offset = self._crop(image, xy, 1.2)
+        segments, widths = [], []
+        for part in PARTS:
+            a, b = xy[JOINT_INDEX[part.anchor]] - offset, xy[JOINT_INDEX[part.tip]] - offset
+            anatomical = self.px_per_height * anatomical_length(part.anchor, part.tip)
+            marked = float(np.hypot(*(b - a)))
+            segments.append((a, b))
+            widths.append(part.width_ratio * (marked if part.width_follows_length else anatomical))
+        inner = body_mask(crop.shape[:2], segments, widths, 0.6)
+        outer = body_mask(crop.shape[:2], segments, widths, 2.0)
+        return ForegroundModel(crop, inner, outer)
+
+    def _crop(self, image, xy, margin_ratio=0.8):
+        """Blurred uint8 crop around the body, ``margin_ratio`` torso lengths (+ 16 px) wider
+        than the skeleton on every side (the search never leaves it), and its offset."""
+        h, w = image.shape[:2]
+        margin = margin_ratio * max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 10.0) + 16.0
+        x0 = int(max(np.floor(np.min(xy[:, 0]) - margin), 0))
+        y0 = int(max(np.floor(np.min(xy[:, 1]) - margin), 0))
+        x1 = int(min(np.ceil(np.max(xy[:, 0]) + margin), w))
+        y1 = int(min(np.ceil(np.max(xy[:, 1]) + margin), h))
+        crop = image[y0:y1, x0:x1]
+        if self.options.presmooth_sigma > 0:
+            crop = cv2.GaussianBlur(crop, (0, 0), self.options.presmooth_sigma)
+        return crop, np.array([x0, y0], np.float64)
+
+    def _working_image(self, image, xy):
+        """(h, w, 3 or 4) float32 crop: colours 0..255 and, with the foreground model, the
+        foreground probability 0..1 as a 4th channel; and the crop's offset (2,) in pixels."""
+        crop, offset = self._crop(image, xy)
+        if self.foreground is None:
+            return crop.astype(np.float32), offset
+        channels = [c.astype(np.float32) for c in cv2.split(crop)]
+        return cv2.merge(channels + [self.foreground.probability(crop)]), offset
+
+    # -- one frame ---------------------------------------------------------------------------
+
+    def _prior(self, state, pred, length_scale, typical):
+        """Extra cost of candidates: distance to the prediction, change of length, limits."""
+        o = self.options
+        part = state.part
+        lo = part.min_length * state.length_px * length_scale
+        hi = part.max_length * state.length_px * length_scale
+        norm = state.length_px * length_scale
+
+        reference = state.marked_length * length_scale
+
+        def cost(points, thetas, lengths):
+            dist2 = np.sum((points - pred[None]) ** 2, axis=1) / norm ** 2
+            dlen2 = ((lengths - state.prev_length) / norm) ** 2
+            dref2 = np.log(np.maximum(lengths, 1e-3) / reference) ** 2
+            out = typical * (o.prediction_weight * dist2 + part.length_prior
+                             * (o.length_weight * dlen2 + o.reference_length_weight * dref2))
+            return np.where((lengths < lo) | (lengths > hi), np.inf, out)
+        return cost
+
+    def _clamp_length(self, state, anchor, tip, scale):
+        """Move a predicted tip into the part's length limits (a runaway prediction otherwise
+        leaves the search with no admissible candidate)."""
+        d = tip - anchor
+        length = float(np.hypot(*d))
+        lo = state.part.min_length * state.length_px * scale
+        hi = state.part.max_length * state.length_px * scale
+        if length < 1e-6:
+            d, length = state.prev_length * _unit(state.prev_theta), state.prev_length
+        return anchor + d * (np.clip(length, lo * 1.05, hi * 0.95) / length)
+
+    def _measure(self, work, offset, predictions, scale, fixed):
+        """Track one frame top to bottom; no state changes. Returns positions (16, 2) in frame
+        pixels, D (16,) of each part's match at its tip joint (nan for the placed head_top and
+        chest), and each part's block geometry {tip: (theta, m, n)}."""
+        o = self.options
+        pos = np.full((len(JOINTS), 2), np.nan)
+        dvals = np.full(len(JOINTS), np.nan)
+        blocks = {}
+        priors = {}
+        for state, pred in zip(self.parts, predictions):
+            part = state.part
+            typical = state.typical(15.0)
+            step = max(1.0, o.step_ratio * state.length_px * scale)
+            radius = o.search_scale * part.search_ratio * state.length_px * scale
+            max_rings = int(np.ceil(radius / step))
+            width = (None if part.width_follows_length else state.width_px * scale)
+            ratio = part.width_ratio
+            if state.anchor == HEAD_TOP and HEAD_TOP not in fixed:
+                prior = self._prior(state, pred - offset, scale, typical)
+                result = search_free_block(
+                    work, state.model, anchor=pred - offset, theta=state.prev_theta,
+                    length=state.prev_length, width_per_length=ratio, step=step,
+                    max_rings=max_rings, min_rings=o.min_rings, final_step=o.final_step_px,
+                    refine_rings=o.refine_rings,
+                    extra_cost=lambda pts, th, ln, prior=prior: prior(pts, th, ln))
+                theta, length = result.extra
+                pos[HEAD_TOP] = result.point + offset
+                pos[NECK] = pos[HEAD_TOP] + length * _unit(theta)
+                prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
+            else:
+                anchor = (fixed[HEAD_TOP] if state.anchor == HEAD_TOP else pos[state.anchor])
+                if state.anchor == HEAD_TOP:
+                    pos[HEAD_TOP] = anchor
+                    tip_pred = anchor + state.prev_length * _unit(state.prev_theta)
+                else:
+                    tip_pred = anchor + pred
+                if state.tip in (JOINT_INDEX["shoulder_l"], JOINT_INDEX["shoulder_r"],
+                                 JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]):
+                    tip_pred = _from_trunk(self._local_prev[state.tip],
+                                           _trunk_frame(pos[NECK], pos[PELVIS]))
+                tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
+                prior = self._prior(state, tip_pred - offset, scale, typical)
+                result = search_anchored_block(
+                    work, state.model, anchor=anchor - offset, tip=tip_pred - offset,
+                    width=width, width_per_length=ratio if width is None else None, step=step,
+                    max_rings=max_rings, min_rings=o.min_rings, final_step=o.final_step_px,
+                    refine_rings=o.refine_rings, extra_cost=prior)
+                theta, length = result.extra
+                pos[state.tip] = result.point + offset
+                prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
+            dvals[state.tip] = (result.cost - prior_cost if np.isfinite(result.cost)
+                                else np.inf)
+            pos[state.tip] = np.clip(pos[state.tip], -0.5, self._limit)
+            pos[HEAD_TOP] = np.clip(pos[HEAD_TOP], -0.5, self._limit)
+            if state.tip in fixed:
+                pos[state.tip] = fixed[state.tip]
+            if state.tip == NECK and NECK in fixed:
+                pos[NECK] = fixed[NECK]
+            a = pos[state.anchor]
+            delta = pos[state.tip] - a
+            theta = float(np.arctan2(delta[1], delta[0]))
+            length = max(float(np.hypot(*delta)), 1e-3)
+            w = length * ratio if width is None else width
+            blocks[state.tip] = (theta, length, w)
+            priors[state.tip] = (prior, step, max_rings, state)
+            mid = state.anchor
+            if (o.refine_middle_joints and mid in MIDDLE_JOINTS and mid not in fixed
+                    and state.tip not in fixed):
+                self._refine_middle(work, offset, pos, blocks, priors, mid, state)
+            if state.tip == PELVIS:
+                trunk = _trunk_frame(pos[NECK], pos[PELVIS])
+                pos[CHEST] = fixed.get(CHEST, _from_trunk(self.chest_local, trunk))
+        return pos, dvals, blocks
+
+    def _refine_middle(self, work, offset, pos, blocks, priors, mid, lower_state):
+        """Re-find an elbow or knee with its upper and lower blocks together
+        (``morph_block.search_middle_joint``); updates ``pos`` and ``blocks`` in place."""
+        o = self.options
+        prior, step, max_rings, upper_state = priors[mid]
+        upper_width = blocks[mid][2]
+        lower_width = blocks[lower_state.tip][2]
+        result = search_middle_joint(
+            work, upper_state.model, lower_state.model, anchor=pos[upper_state.anchor] - offset,
+            joint=pos[mid] - offset, tip=pos[lower_state.tip] - offset, upper_width=upper_width,
+            lower_width=lower_width, step=step, max_rings=max_rings, min_rings=o.min_rings,
+            final_step=o.final_step_px,
+                    refine_rings=o.refine_rings, extra_cost=prior)
+        if not np.isfinite(result.cost):
+            return
+        pos[mid] = np.clip(result.point + offset, -0.5, self._limit)
+        for tip, anchor, width in ((mid, upper_state.anchor, upper_width),
+                                   (lower_state.tip, mid, lower_width)):
+            delta = pos[tip] - pos[anchor]
+            blocks[tip] = (float(np.arctan2(delta[1], delta[0])),
+                           max(float(np.hypot(*delta)), 1e-3), width)
+
+    def _predictions(self):
+        preds = []
+        for state in self.parts:
+            preds.append(state.kalman.predict())
+        return preds
+
+    def _track(self, number, image):
+        o = self.options
+        prev = self.xy[-1]
+        work, offset = self._working_image(image, prev)
+        scale = self._body_scale(prev)
+        prev_trunk = _trunk_frame(prev[NECK], prev[PELVIS])
+        self._local_prev = {j: _to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
+        predictions = self._predictions()
+        pos, dvals, blocks = self._measure(work, offset, predictions, scale, {})
+        keyed = np.zeros(len(JOINTS), bool)
+        fixed = self.keyframes.get(number)
+        if fixed:
+            corrected, _d, blocks = self._measure(work, offset, predictions, scale, fixed)
+            self._spread_residual(corrected - pos)
+            pos = corrected
+            keyed[list(fixed)] = True
+        conf = np.ones(len(JOINTS))
+        for state in self.parts:
+            j = state.tip
+            d = dvals[j]
+            typical = state.typical(d)
+            conf[j] = float(np.clip(typical / max(d, 1e-6), 0.0, 1.0))
+            reliable = conf[j] >= o.reliable_ratio or keyed[j]
+            anchor = pos[state.anchor]
+            measured = anchor if state.anchor == HEAD_TOP else pos[j] - anchor
+            if keyed[j] or (state.anchor == HEAD_TOP and keyed[HEAD_TOP]):
+                state.kalman.reset(measured)
+            else:
+                state.kalman.update(measured, r=None if reliable else 100.0 * o.kalman_r)
+            theta, length, width = blocks[j]
+            state.prev_theta, state.prev_length = theta, length
+            if keyed[j] or reliable:
+                sample = sample_block(work, anchor - offset, theta, length, width,
+                                      state.model.shape)
+                if keyed[j]:
+                    state.model.reset_adapted(sample)
+                else:
+                    state.model.adapt(sample, o.adapt_rate)
+                    state.recent_d.append(d)
+                    state.typical_d = float(np.median(state.recent_d))
+        conf[HEAD_TOP] = conf[NECK]
+        conf[CHEST] = conf[PELVIS]
+        conf[keyed] = 1.0
+        self._append(number, pos, conf, keyed)
+
+    def _body_scale(self, prev):
+        """The body's image scale against the marked frame (moving to or from the camera):
+        the trunk's image length over its marked length."""
+        trunk = float(np.hypot(*(prev[PELVIS] - prev[NECK])))
+        return max(trunk / self.trunk_length0, 0.3)
+
+    def _spread_residual(self, residual):
+        """Spread a keyframe's correction linearly over the frames since the previous keyframe:
+        row r after the previous keyframe row k0 moves by residual x (r - k0) / (k - k0)."""
+        k0 = self._last_key_row
+        k = len(self.xy)
+        for row in range(k0 + 1, k):
+            self.xy[row] = self.xy[row] + residual * ((row - k0) / (k - k0))
+
+    def _append(self, number, pos, conf, keyed):
+        if keyed.any():
+            self._last_key_row = len(self.xy)
+        self.frames.append(number)
+        self.xy.append(pos)
+        self.confidence.append(conf)
+        self.keyed.append(keyed)
+
+    # -- public ------------------------------------------------------------------------------
+
+    def steps(self):
+        """Track frame after frame; yields (done, total) after each frame."""
+        for number, image in self.source.frames(self.first, self.last):
+            if self.parts is None:
+                self._start(image)
+            else:
+                self._track(number, image)
+            yield len(self.frames), self.total
+
+    def result(self):
+        """Tracks of every frame finished so far (unreliable runs interpolated)."""
+        if not self.frames:
+            raise VidmocapError("no frame has been tracked yet")
+        xy = np.array(self.xy)
+        conf = np.array(self.confidence)
+        if self.options.interpolate:
+            xy = interpolate_unreliable(xy, conf, np.array(self.keyed),
+                                        self.options.reliable_ratio, self.options.max_gap)
+        return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
+                      frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
+
+
+def interpolate_unreliable(xy, confidence, keyed, reliable_ratio, max_gap):
+    """Section 3.2: runs of at most ``max_gap`` unreliable frames between two reliable ones are
+    replaced by the linear interpolation of the reliable neighbours.
+
+    xy: (F, J, 2); confidence: (F, J); keyed: (F, J) bool (always reliable). Returns a new xy.
+    """
+    out = xy.copy()
+    reliable = (confidence >= reliable_ratio) | keyed
+    n = len(xy)
+    for j in range(xy.shape[1]):
+        f = 0
+        while f < n:
+            if reliable[f, j]:
+                f += 1
+                continue
+            start = f
+            while f < n and not reliable[f, j]:
+                f += 1
+            before, after = start - 1, f
+            if before < 0 or after >= n or after - start > max_gap:
+                continue
+            t = (np.arange(start, after) - before) / (after - before)
+            out[start:after, j] = ((1 - t)[:, None] * xy[before, j]
+                                   + t[:, None] * xy[after, j])
+    return out
+
+
+def track_clip(source, markers, *, first=None, last=None, keyframes=None, options=None,
+               progress=None):
+    """Track the 16 joints from ``markers`` through frames first..last of ``source``.
+
+    source: VideoSource; markers: Markers on frame ``first``; keyframes: {frame: {joint: (x, y)}}
+    corrections; options: TrackerOptions; progress: callable(done, total). Returns Tracks.
+    """
+    run = TrackingRun(source, markers, first=first, last=last, keyframes=keyframes,
+                      options=options)
+    for done, total in run.steps():
+        if progress is not None:
+            progress(done, total)
+    return run.result()

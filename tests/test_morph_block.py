@@ -1,0 +1,157 @@
+"""Known-answer tests of the morph-block similarity (equations 3-5) and search (figure 4)."""
+
+import cv2
+import numpy as np
+import pytest
+
+from core.morph_block import (BlockModel, BlockShape, block_difference, block_grids,
+                              region_weights, ring_offsets, ring_search, sample_block,
+                              search_anchored_block, search_free_block, similarity)
+
+
+def textured_image(rng, size=(200, 240)):
+    """A smooth random colour texture, float32 (H, W, 3) in 0..255."""
+    noise = rng.uniform(0, 255, size=(size[0] // 4, size[1] // 4, 3)).astype(np.float32)
+    image = cv2.resize(noise, (size[1], size[0]), interpolation=cv2.INTER_CUBIC)
+    return cv2.GaussianBlur(image, (0, 0), 1.5)
+
+
+def warp_similarity(image, centre, angle_deg, scale, shift):
+    """Rotate by angle (counter-clockwise on screen, OpenCV convention) and scale about centre,
+    then shift; returns the warped image and the 2x3 matrix mapping old pixels to new."""
+    matrix = cv2.getRotationMatrix2D(tuple(map(float, centre)), angle_deg, scale)
+    matrix[:, 2] += shift
+    h, w = image.shape[:2]
+    return cv2.warpAffine(image, matrix, (w, h), flags=cv2.INTER_CUBIC,
+                          borderMode=cv2.BORDER_REFLECT), matrix
+
+
+def test_region_weights_follow_equation_5():
+    w = region_weights(9, 5, 3.0, 1.0)
+    # centre rows: i * 9/8 in [9/4, 27/4] -> i in 2..6; centre columns: j * 5/4 in [1.25, 3.75] -> 1..3
+    expected = np.ones((9, 5))
+    expected[2:7, 1:4] = 3.0
+    np.testing.assert_array_equal(w, expected)
+
+
+def test_block_difference_and_similarity_by_hand():
+    template = np.zeros((2, 2, 3), np.float32)
+    sample = np.zeros((1, 2, 2, 3), np.float32)
+    sample[0, 0, 0] = (10, 20, 30)  # B, G, R of one sub-pixel
+    weights = np.array([[2.0, 1.0], [1.0, 1.0]], np.float32)
+    channels = np.array([0.5, 1.0, 2.0], np.float32)  # B, G, R
+    # diff_00 = 0.5*10 + 1*20 + 2*30 = 85; D = 2*85 / (2+1+1+1) = 34; S = 1/34
+    d = block_difference(template, sample, weights, channels)
+    assert d[0] == pytest.approx(34.0)
+    assert similarity(d)[0] == pytest.approx(1.0 / 34.0)
+
+
+def test_zero_mean_difference_ignores_a_uniform_colour_shift(rng):
+    template = rng.uniform(0, 200, (6, 4, 3)).astype(np.float32)
+    shifted = (template + np.float32([15, -10, 25]))[None]
+    weights = region_weights(6, 4, 2.0, 1.0)
+    channels = np.ones(3, np.float32)
+    assert block_difference(template, shifted, weights, channels, 1.0)[0] == pytest.approx(0, abs=1e-3)
+    assert block_difference(template, shifted, weights, channels, 0.0)[0] == pytest.approx(50.0, rel=1e-4)
+
+
+def test_grid_runs_from_anchor_along_theta():
+    shape = BlockShape(rows=5, cols=3, extension=0.25)
+    mx, my = block_grids([[10.0, 20.0]], np.pi / 2, 8.0, 4.0, shape)
+    # theta = 90 deg: the middle line runs down (+y); the last row sits at 1.25 m = 10 px
+    assert mx.shape == (5, 3)
+    np.testing.assert_allclose(mx[:, 1], 10.0, atol=1e-5)
+    np.testing.assert_allclose(my[:, 1], np.linspace(20, 30, 5), atol=1e-5)
+    # columns run across: v = (-sin, cos) = (-1, 0): from x = 12 to x = 8
+    np.testing.assert_allclose(mx[0], [12.0, 10.0, 8.0], atol=1e-5)
+
+
+def test_ring_offsets_are_square_rings():
+    assert ring_offsets(0).tolist() == [[0, 0]]
+    for r in (1, 2, 3):
+        ring = ring_offsets(r)
+        assert len(ring) == 8 * r
+        assert np.all(np.abs(ring).max(axis=1) == r)
+        assert len({tuple(p) for p in ring}) == 8 * r
+
+
+def test_ring_search_stops_after_a_ring_without_improvement():
+    target = np.array([3.3, -1.7])
+    calls = []
+
+    def cost_fn(points, level):
+        calls.append((level, len(points)))
+        return np.hypot(*(points - target).T), None
+
+    result = ring_search(cost_fn, (0.0, 0.0), step=1.0, max_rings=20, min_rings=1, final_step=0.1)
+    np.testing.assert_allclose(result.point, target, atol=0.07)
+    # the coarse walk reaches ring 3 (best) and stops after ring 4 brings nothing better
+    assert result.rings == 4
+
+
+@pytest.mark.parametrize("angle_deg, scale, shift", [
+    (0.0, 1.0, (3.4, -2.3)),
+    (8.0, 1.0, (1.2, 0.7)),
+    (-5.0, 1.08, (-2.6, 1.9)),
+])
+def test_free_block_recovers_translation_rotation_scale(rng, angle_deg, scale, shift):
+    image = textured_image(rng)
+    anchor = np.array([110.0, 70.0])
+    theta, length, ratio = np.radians(75.0), 36.0, 0.6
+    shape = BlockShape(rows=14, cols=8, extension=0.0, centre_weight=2.0, margin_weight=1.0)
+    model = BlockModel(shape, sample_block(image, anchor, theta, length, ratio * length, shape),
+                       anchor_share=1.0)
+    moved, matrix = warp_similarity(image, (120.0, 100.0), angle_deg, scale, shift)
+    true_anchor = matrix[:, :2] @ anchor + matrix[:, 2]
+    # OpenCV's positive angle turns counter-clockwise on screen: theta (y down) decreases
+    true_theta = theta - np.radians(angle_deg)
+    result = search_free_block(moved, model, anchor=anchor, theta=theta, length=length,
+                               width_per_length=ratio, step=2.0, max_rings=6, min_rings=2,
+                               d_theta=np.radians(4.0), d_length=0.05, final_step=0.1)
+    found_theta, found_length = result.extra
+    assert np.hypot(*(result.point - true_anchor)) < 0.4
+    assert abs(np.degrees(found_theta - true_theta)) < 1.0
+    assert found_length == pytest.approx(scale * length, rel=0.02)
+
+
+def test_anchored_block_recovers_a_rotated_tip(rng):
+    image = textured_image(rng)
+    anchor = np.array([100.0, 60.0])
+    theta, length = np.radians(80.0), 40.0
+    shape = BlockShape(rows=14, cols=6)
+    model = BlockModel(shape, sample_block(image, anchor, theta, length, 14.0, shape),
+                       anchor_share=1.0)
+    # rotate the image 12 degrees about the anchor: the block swings, its anchor stays
+    moved, matrix = warp_similarity(image, anchor, 12.0, 1.0, (0.0, 0.0))
+    true_theta = theta - np.radians(12.0)
+    true_tip = anchor + length * np.array([np.cos(true_theta), np.sin(true_theta)])
+    start = anchor + length * np.array([np.cos(theta), np.sin(theta)])
+    result = search_anchored_block(moved, model, anchor=anchor, tip=start, width=14.0, step=2.0,
+                                   max_rings=8, min_rings=2, final_step=0.1)
+    assert np.hypot(*(result.point - true_tip)) < 0.5
+
+
+def test_block_model_matches_equations_3_to_5(rng):
+    """The model's flattened fast path equals block_difference on both templates."""
+    shape = BlockShape(rows=7, cols=5, centre_weight=3.0, margin_weight=1.0,
+                       rgb_weights=(1.0, 0.5, 2.0))
+    first = rng.uniform(0, 255, (7, 5, 3)).astype(np.float32)
+    model = BlockModel(shape, first, anchor_share=0.25, zero_mean_share=0.4)
+    model.adapt(rng.uniform(0, 255, (7, 5, 3)).astype(np.float32), 0.5)
+    samples = rng.uniform(0, 255, (4, 7, 5, 3)).astype(np.float32)
+    args = (model.weights, model.channel_weights, 0.4)
+    expected = (0.25 * block_difference(first, samples, *args)
+                + 0.75 * block_difference(model.adapted, samples, *args))
+    np.testing.assert_allclose(model.difference(samples), expected, rtol=1e-4)
+
+
+def test_foreground_channel_penalises_blocks_on_background():
+    shape = BlockShape(rows=4, cols=3)
+    first = np.zeros((4, 3, 4), np.float32)
+    model = BlockModel(shape, first, anchor_share=1.0, foreground_weight=40.0)
+    on_body = np.zeros((1, 4, 3, 4), np.float32)
+    on_body[..., 3] = 0.9
+    off_body = on_body.copy()
+    off_body[..., 1, 3] = 0.0   # the middle line lies on background colours
+    assert model.difference(on_body)[0] == pytest.approx(0.0)
+    assert model.difference(off_body)[0] == pytest.approx(40.0)

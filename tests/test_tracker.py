@@ -1,0 +1,188 @@
+"""Tracker tests on a seeded synthetic figure: tracking, occlusion gaps, keyframes, the API."""
+
+import cv2
+import numpy as np
+import pytest
+
+from core.errors import VidmocapError
+from core.formats import Markers
+from core.skeleton import BONES, JOINT_INDEX, JOINTS
+from core.tracker import TrackerOptions, TrackingRun, interpolate_unreliable, track_clip
+
+SIZE = (320, 260)
+REST = {
+    "head_top": (160, 30), "neck": (160, 62), "chest": (160, 90), "pelvis": (160, 138),
+    "shoulder_l": (182, 74), "elbow_l": (190, 108), "wrist_l": (194, 140),
+    "shoulder_r": (138, 74), "elbow_r": (130, 108), "wrist_r": (126, 140),
+    "hip_l": (172, 142), "knee_l": (176, 188), "ankle_l": (178, 232),
+    "hip_r": (148, 142), "knee_r": (144, 188), "ankle_r": (142, 232),
+}
+COLOURS = {  # BGR, one per bone so that every joint sits where two colours meet
+    "spine": (40, 40, 200), "neck": (120, 160, 220), "head": (150, 190, 235),
+    "clavicle_l": (40, 60, 190), "clavicle_r": (40, 60, 190),
+    "upper_arm_l": (200, 90, 30), "forearm_l": (140, 190, 240),
+    "upper_arm_r": (30, 170, 60), "forearm_r": (140, 190, 240),
+    "hip_l": (70, 70, 70), "hip_r": (70, 70, 70),
+    "thigh_l": (50, 50, 50), "shin_l": (40, 90, 120),
+    "thigh_r": (90, 40, 110), "shin_r": (40, 90, 120),
+}
+DRAW_ORDER = ("spine", "neck", "head", "hip_l", "hip_r", "thigh_l", "shin_l", "thigh_r",
+              "shin_r", "clavicle_l", "clavicle_r", "upper_arm_l", "forearm_l", "upper_arm_r",
+              "forearm_r")
+THICKNESS = {"spine": 34, "head": 26, "neck": 14, "clavicle_l": 10, "clavicle_r": 10,
+             "hip_l": 12, "hip_r": 12}
+
+
+def pose(frame):
+    """Joint positions (16, 2) on 1-based ``frame``: the body drifts right, the left arm swings."""
+    xy = np.array([REST[n] for n in JOINTS], np.float64)
+    xy[:, 0] += 1.5 * (frame - 1)
+    angle = np.radians(-3.0 * (frame - 1))  # outwards, away from the torso
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    sh = xy[JOINT_INDEX["shoulder_l"]].copy()
+    for name in ("elbow_l", "wrist_l"):
+        xy[JOINT_INDEX[name]] = sh + rot @ (xy[JOINT_INDEX[name]] - sh)
+    return xy
+
+
+def render(xy, rng, background, occluder=None):
+    image = background.copy()
+    ends = {bone: (head, tail) for bone, head, tail in BONES}
+    corners = [xy[JOINT_INDEX[n]] + d for n, d in
+               (("shoulder_l", (6, -4)), ("hip_l", (6, 8)), ("hip_r", (-6, 8)),
+                ("shoulder_r", (-6, -4)))]
+    cv2.fillConvexPoly(image, np.round(corners).astype(np.int32), COLOURS["spine"], cv2.LINE_AA)
+    for bone in DRAW_ORDER:
+        head, tail = ends[bone]
+        a, b = xy[JOINT_INDEX[head]], xy[JOINT_INDEX[tail]]
+        cv2.line(image, tuple(np.round(a).astype(int)), tuple(np.round(b).astype(int)),
+                 COLOURS[bone], THICKNESS.get(bone, 12), cv2.LINE_AA)
+    if occluder is not None:
+        x, y, w, h = occluder
+        cv2.rectangle(image, (x, y), (x + w, y + h), (128, 128, 128), -1)
+    noise = rng.normal(0.0, 6.0, image.shape)
+    return np.clip(image + noise, 0, 255).astype(np.uint8)
+
+
+class SyntheticSource:
+    """A VideoSource look-alike streaming rendered frames (no file on disk)."""
+
+    def __init__(self, rng, count=14, occluded=()):
+        self.size, self.fps, self.frame_count = SIZE, 30.0, count
+        self.rng = rng
+        self.occluded = set(occluded)
+        noise = rng.uniform(60, 110, (SIZE[1] // 8, SIZE[0] // 8, 3)).astype(np.float32)
+        self.background = cv2.resize(noise, SIZE, interpolation=cv2.INTER_CUBIC)
+
+    def frame_range(self, first=None, last=None):
+        first = 1 if first is None else first
+        last = self.frame_count if last is None else last
+        if first < 1 or last > self.frame_count or first > last:
+            raise VidmocapError(f"frame range {first}:{last} is empty")
+        return first, last
+
+    def frames(self, first=None, last=None):
+        first, last = self.frame_range(first, last)
+        for number in range(first, last + 1):
+            xy = pose(number)
+            occluder = None
+            if number in self.occluded:
+                wrist = xy[JOINT_INDEX["wrist_l"]]
+                occluder = (int(wrist[0]) - 20, int(wrist[1]) - 30, 40, 50)
+            yield number, render(xy, self.rng, self.background, occluder)
+
+
+def markers_for(frame=1, xy=None):
+    return Markers(image_size=SIZE, frame=frame, xy=pose(frame) if xy is None else xy)
+
+
+def errors(tracks):
+    truth = np.array([pose(f) for f in tracks.frames])
+    return np.hypot(*(tracks.xy - truth).transpose(2, 0, 1))
+
+
+def test_tracks_a_moving_figure(rng):
+    tracks = track_clip(SyntheticSource(rng), markers_for())
+    assert tracks.xy.shape == (14, 16, 2) and tracks.confidence.shape == (14, 16)
+    assert np.all((tracks.confidence >= 0) & (tracks.confidence <= 1))
+    err = errors(tracks)
+    # within 4 px (a tenth of the 76 px torso is 7.6 px) for 95% of joint-frames
+    assert np.mean(err <= 4.0) >= 0.95, np.round(err.max(axis=0), 1)
+    assert err.max() < 12.0
+
+
+def test_interpolate_unreliable_fills_a_gap_by_hand():
+    xy = np.zeros((6, 1, 2))
+    xy[:, 0, 0] = [0, 10, 99, 99, 40, 50]
+    conf = np.array([[1.0], [1.0], [0.1], [0.2], [1.0], [1.0]])
+    out = interpolate_unreliable(xy, conf, np.zeros_like(conf, bool), 0.5, max_gap=3)
+    np.testing.assert_allclose(out[:, 0, 0], [0, 10, 20, 30, 40, 50])
+    # a gap longer than max_gap, or one without a reliable frame after it, is left alone
+    out = interpolate_unreliable(xy, conf, np.zeros_like(conf, bool), 0.5, max_gap=1)
+    np.testing.assert_allclose(out[:, 0, 0], xy[:, 0, 0])
+    conf[4:] = 0.0
+    out = interpolate_unreliable(xy, conf, np.zeros_like(conf, bool), 0.5, max_gap=5)
+    np.testing.assert_allclose(out[:, 0, 0], xy[:, 0, 0])
+
+
+def test_occlusion_gap_is_low_confidence_and_interpolated(rng):
+    source = SyntheticSource(rng, count=12, occluded=(6, 7))
+    tracks = track_clip(source, markers_for(), options=TrackerOptions(max_gap=4))
+    wrist = JOINT_INDEX["wrist_l"]
+    conf = tracks.confidence[:, wrist]
+    assert conf[5:7].max() < conf[[3, 4, 8, 9]].min()
+    err = errors(tracks)[:, wrist]
+    # the occluded frames sit on the line between their reliable neighbours
+    assert err[5:7].max() < 6.0, np.round(err, 1)
+    assert np.median(err[8:]) < 4.0
+
+
+def test_keyframe_correction_is_met_without_a_jump(rng):
+    wrong = pose(1)
+    wrong[JOINT_INDEX["wrist_l"]] += (9.0, -7.0)   # the artist's frame-one wrist was off
+    key_frame = 8
+    truth = pose(key_frame)[JOINT_INDEX["wrist_l"]]
+    keyframes = {key_frame: {"wrist_l": tuple(truth)}}
+    tracks = track_clip(SyntheticSource(rng), markers_for(xy=wrong), keyframes=keyframes)
+    wrist = JOINT_INDEX["wrist_l"]
+    row = key_frame - 1
+    np.testing.assert_allclose(tracks.xy[row, wrist], truth, atol=1e-9)
+    assert tracks.confidence[row, wrist] == 1.0
+    # no jump into the keyframe: the 11 px correction is spread over the frames before it, so
+    # every step stays near the wrist's own motion (about 4.5 px/frame)
+    steps = np.hypot(*np.diff(tracks.xy[:row + 1, wrist], axis=0).T)
+    assert steps[-1] < 6.0 and steps.max() < 8.0, np.round(steps, 1)
+    # the correction carries on: after the keyframe the wrist follows the truth
+    assert np.max(errors(tracks)[row:, wrist]) < 4.0
+
+
+def test_tracking_run_steps_and_partial_result(rng):
+    run = TrackingRun(SyntheticSource(rng, count=6), markers_for(), first=1, last=6)
+    steps = run.steps()
+    assert next(steps) == (1, 6)
+    assert next(steps) == (2, 6)
+    partial = run.result()
+    assert partial.frames.tolist() == [1, 2] and partial.xy.shape == (2, 16, 2)
+    assert [s for s in steps] == [(3, 6), (4, 6), (5, 6), (6, 6)]
+    assert run.result().frames.tolist() == list(range(1, 7))
+
+
+def test_frame_range_and_marked_frame_must_agree(rng):
+    with pytest.raises(VidmocapError, match="frame 3"):
+        TrackingRun(SyntheticSource(rng), markers_for(), first=3)
+    with pytest.raises(VidmocapError, match="empty"):
+        TrackingRun(SyntheticSource(rng), markers_for(), first=1, last=40)
+
+
+def test_foreground_model_separates_body_from_background(rng):
+    from core.track_colour import ForegroundModel, body_mask
+    image = np.zeros((60, 80, 3), np.uint8)
+    image[:] = (40, 160, 40)                      # green field
+    image[20:40, 30:50] = (30, 30, 200)           # a red body
+    image = np.clip(image + rng.normal(0, 4, image.shape), 0, 255).astype(np.uint8)
+    segment = [(np.array([40.0, 22.0]), np.array([40.0, 38.0]))]
+    inner = body_mask(image.shape[:2], segment, [20.0], 0.6)
+    outer = body_mask(image.shape[:2], segment, [20.0], 2.0)
+    p = ForegroundModel(image, inner, outer).probability(image)
+    assert p[25:35, 35:45].min() > 0.9
+    assert p[:10].max() < 0.1
