@@ -3,11 +3,22 @@
 Under a wrong focal length the reconstruction is stretched or squashed in depth, so bones that
 turn towards or away from the camera cannot keep one length while reprojecting onto their
 tracks. Each candidate focal length (a geometric grid over ``SolveOptions.focal_range_px``
-times the image's larger side) is scored by the refinement's final cost (reprojection, constant
-bone lengths, smooth motion) on a subsample of the clip; the best is sharpened by a parabola in
-log focal through it and its neighbours. When the best is an end of the range the clip shows
-too little perspective to tell; then a 50 mm lens on a 36 mm sensor is assumed and the result
-says so ("source": "fallback (50 mm)").
+times the image's larger side) is scored by how far the refined bones stray from one length
+over the clip (the refinement's bone-length residuals, on a subsample of the clip; the issue's
+"focal length under which the bone lengths stay most constant"). On synthetic walks at 3-4 m
+the reprojection part of the refinement's cost pulls the minimum 10-40 % long; the bone part
+alone does not. The cost curve is a broad valley overlaid with jumps
+where a limb's near/far choice flips between neighbouring candidates, so its minimum is read
+from a parabola fitted by least squares to log cost over log focal on the whole grid (not from
+the best candidate and its two neighbours, which follows the jumps). When that parabola does
+not open upwards, or its vertex lies outside the range, the clip shows too little perspective
+to tell; then a 50 mm lens on a 36 mm sensor is assumed and the result says so
+("source": "fallback (50 mm)").
+
+Why it is weak: a tree of bones with known lengths fits any single frame exactly under any
+focal length (each joint is a ray-sphere intersection), and under weak perspective f and the
+distance trade off exactly; only the body's depth relief against its distance (perspective)
+and the refinement's priors tell f. See docs/reconstruction.md for the measured accuracy.
 """
 
 import numpy as np
@@ -21,7 +32,8 @@ FALLBACK_SENSOR_MM = 36.0
 
 
 def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
-    """The refinement's final cost (sum of squared scaled residuals) under ``focal_px``."""
+    """How far the bones stray from constant lengths after the refinement under ``focal_px``:
+    the sum of squared bone-length residuals (core.refine, in units of SIGMA_LENGTH_M)."""
     from .reconstruct import clip_bone_lengths, reconstruct_joints, table_lengths, track_noise_px
     from .refine import ClipProblem, refine_clip
 
@@ -34,7 +46,36 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
                                max_evaluations=options.refine_max_evaluations)
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m, False)
     residual = problem.residuals(xyz.ravel())
-    return float(np.sum(residual[:problem.n_reproj + problem.n_bone] ** 2))
+    return float(np.sum(residual[problem.n_reproj:problem.n_reproj + problem.n_bone] ** 2))
+
+
+def _costs(candidates, xy, confidence, principal_point, height_m, options):
+    """focal_cost of each candidate (N,) px: (N,), inf where it does not reconstruct."""
+    costs = []
+    for focal in candidates:
+        try:
+            costs.append(focal_cost(xy, confidence, focal, principal_point,
+                                    height_m=height_m, options=options))
+        except VidmocapError:
+            costs.append(np.inf)
+    return np.array(costs)
+
+
+def curve_minimum(candidates, costs):
+    """(focal px, reliable) from candidate focal lengths (N,) px and their costs (N,).
+
+    log cost ~ a x^2 + b x + c with x = log focal, least squares over the finite costs; the
+    vertex x = -b / (2 a) is the estimate, reliable when a > 0 and it lies inside the range.
+    """
+    finite = np.isfinite(costs) & (costs > 0)
+    if finite.sum() < 3:
+        return float(candidates[int(np.argmin(costs))]), False
+    x = np.log(candidates[finite])
+    a, b, _c = np.polyfit(x, np.log(costs[finite]), 2)
+    if a <= 0:
+        return float(candidates[int(np.argmin(costs))]), False
+    vertex = -b / (2.0 * a)
+    return float(np.exp(vertex)), bool(x.min() < vertex < x.max())
 
 
 def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options):
@@ -46,32 +87,15 @@ def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, opt
         sample_xy, sample_conf = xy, confidence
     low, high = options.focal_range_px
     candidates = max(image_size) * np.geomspace(low, high, GRID_SIZE)
-    costs = []
-    for focal in candidates:
-        try:
-            costs.append(focal_cost(sample_xy, sample_conf, focal, principal_point,
-                                    height_m=height_m, options=options))
-        except VidmocapError:
-            costs.append(np.inf)
-    costs = np.array(costs)
+    costs = _costs(candidates, sample_xy, sample_conf, principal_point, height_m, options)
     if not np.isfinite(costs).any():
         raise VidmocapError("cannot estimate the focal length: no candidate reconstructs the "
                             "clip; give it with --focal-mm/--sensor-mm or --focal-px")
-    best = int(np.argmin(costs))
-    focal = float(candidates[best])
-    reliable = 0 < best < GRID_SIZE - 1
+    focal, reliable = curve_minimum(candidates, costs)
     if not reliable:
-        # the cost keeps falling towards an end of the range: the clip does not tell the focal
-        # length (too little perspective); fall back on a 50 mm lens on a 36 mm sensor
+        # the cost does not rise on both sides: the clip does not tell the focal length (too
+        # little perspective); fall back on a 50 mm lens on a 36 mm sensor
         focal = FALLBACK_FOCAL_MM / FALLBACK_SENSOR_MM * max(image_size)
-    elif np.isfinite(costs[best - 1:best + 2]).all():
-        # vertex of the parabola through three equally spaced points in log focal
-        c_prev, c_best, c_next = costs[best - 1:best + 2]
-        curvature = c_prev - 2.0 * c_best + c_next
-        if curvature > 0:
-            offset = 0.5 * (c_prev - c_next) / curvature
-            log_step = np.log(candidates[1] / candidates[0])
-            focal = float(candidates[best] * np.exp(offset * log_step))
     info = {"focal_px": focal, "source": "estimated" if reliable else "fallback (50 mm)",
             "candidates": [[round(float(f), 2), round(float(c), 3)]
                            for f, c in zip(candidates, costs)]}
