@@ -31,17 +31,14 @@ def parse_frame_range(text):
 
 
 def track_command(args):
-    from .formats import check_inside, read_keyframes, read_markers, write_tracks
+    from .formats import check_inside, check_marker_image_size, read_keyframes, read_markers, write_tracks
     from .progress import StderrProgress
     from .tracker import track_clip
     from .video import open_video
 
     source = open_video(args.clip)
     markers = read_markers(args.markers)
-    if tuple(markers.image_size) != tuple(source.size):
-        raise VidmocapError(f"{args.markers}: image_size {markers.image_size[0]}x"
-                            f"{markers.image_size[1]} does not match the clip's "
-                            f"{source.size[0]}x{source.size[1]}")
+    check_marker_image_size(markers, source.size, args.markers)
     first, last = parse_frame_range(args.frames) if args.frames else (None, None)
     first, last = source.frame_range(first if first is not None else markers.frame, last)
     if markers.frame != first:

@@ -54,7 +54,7 @@ def solve_command(args):
 
 
 def run_command(args):
-    from .formats import read_markers, write_tracks
+    from .formats import check_marker_image_size, read_markers, write_tracks
     from .progress import StderrProgress
     from .reconstruct import check_tracks
     from .tracker import track_clip
@@ -63,10 +63,7 @@ def run_command(args):
     camera_from_args(args)
     source = open_video(args.clip)
     markers = read_markers(args.markers)
-    if tuple(markers.image_size) != tuple(source.size):
-        raise VidmocapError(f"{args.markers}: image_size {markers.image_size[0]}x"
-                            f"{markers.image_size[1]} does not match the clip's "
-                            f"{source.size[0]}x{source.size[1]}")
+    check_marker_image_size(markers, source.size, args.markers)
     tracks = track_clip(source, markers, progress=StderrProgress("track"))
     check_tracks(tracks)
     os.makedirs(args.out_dir, exist_ok=True)

@@ -114,6 +114,13 @@ def parse_joint_points(joints, path, *, require_all):
     return {name: _point(value, path, name) for name, value in joints.items()}
 
 
+def check_marker_image_size(markers, image_size, path):
+    """Raise VidmocapError if ``markers`` were marked on an image of another size than (W, H)."""
+    if tuple(markers.image_size) != tuple(image_size):
+        raise VidmocapError(f"{path}: image_size {markers.image_size[0]}x{markers.image_size[1]} "
+                            f"does not match the clip's {image_size[0]}x{image_size[1]}")
+
+
 def check_inside(points, image_size, path, frame):
     """Raise VidmocapError if any (x, y) of {joint: (x, y)} lies outside a W x H image."""
     w, h = image_size

@@ -9,35 +9,24 @@ The extension is removed again at the end, so the chroot's Blender is left as it
 
 import json
 import os
-import pathlib
 import shutil
 import subprocess
 import sys
 
 import pytest
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
-TOOL = REPO.parent / "shared" / "tools" / "blender-chroot"
-CHROOT = pathlib.Path(os.environ.get("VIDMOCAP_CHROOT", "/opt/vidmocap-trixie"))
+from blender_chroot import ACTION_CURVES, MARKS, REPO, TOOL
 
-pytestmark = [
-    pytest.mark.blender_binary,
-    pytest.mark.slow,
-    pytest.mark.skipif(not TOOL.exists() or not (CHROOT / "usr" / "bin" / "blender").exists(),
-                       reason="needs ../shared/tools/blender-chroot and its chroot"),
-]
+pytestmark = MARKS
 synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic (generated clips) missing")
 
 N_FRAMES = 10
 READ_BACK = """
 import bpy, json, sys
+""" + ACTION_CURVES + """
 arm = bpy.data.objects["VidMocap_walk"]
 action = arm.animation_data.action
-if hasattr(bpy.types, "ActionSlot"):
-    curves = [c for layer in action.layers for strip in layer.strips
-              for bag in strip.channelbags for c in bag.fcurves]
-else:
-    curves = list(action.fcurves)
+curves = action_curves(action)
 print("READBACK" + json.dumps({
     "version": list(bpy.app.version),
     "armatures": [o.name for o in bpy.data.objects if o.type == "ARMATURE"],
@@ -83,13 +72,10 @@ bpy.ops.wm.save_as_mainfile(filepath={out!r})
 """
 READ_RETARGET = """
 import bpy, json
+""" + ACTION_CURVES + """
 rig = bpy.data.objects["Rig"]
 action = rig.animation_data.action
-if hasattr(bpy.types, "ActionSlot"):
-    curves = [c for layer in action.layers for strip in layer.strips
-              for bag in strip.channelbags for c in bag.fcurves]
-else:
-    curves = list(action.fcurves)
+curves = action_curves(action)
 print("READBACK" + json.dumps({
     "action": action.name,
     "actions": sorted(a.name for a in bpy.data.actions),

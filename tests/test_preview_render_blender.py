@@ -6,26 +6,16 @@ Skipped when ../shared/tools/blender-chroot or its chroot (/opt/vidmocap-trixie)
 """
 
 import json
-import os
-import pathlib
 import subprocess
 
 import numpy as np
-import pytest
 
 from core.preview_sheet import read_image, tile_origin
 from core.synthetic import render_case
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
-TOOL = REPO.parent / "shared" / "tools" / "blender-chroot"
-CHROOT = pathlib.Path(os.environ.get("VIDMOCAP_CHROOT", "/opt/vidmocap-trixie"))
+from blender_chroot import MARKS, REPO, TOOL
 
-pytestmark = [
-    pytest.mark.blender_binary,
-    pytest.mark.slow,
-    pytest.mark.skipif(not TOOL.exists() or not (CHROOT / "usr" / "bin" / "blender").exists(),
-                       reason="needs ../shared/tools/blender-chroot and its chroot"),
-]
+pytestmark = MARKS
 
 TILE = (160, 90)
 SCRIPT = """

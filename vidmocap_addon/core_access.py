@@ -7,6 +7,7 @@ so the add-on registers (and its buttons explain themselves) even when a core mo
 """
 
 import importlib
+import traceback
 
 _PARENT = __package__.rpartition(".")[0]  # "" from a checkout, the extension's package inside it
 CORE_PACKAGE = f"{_PARENT}.core" if _PARENT else "core"
@@ -30,3 +31,13 @@ def vidmocap_error():
 def skeleton_model():
     """``core.skeleton`` (JOINTS, BONES, REST_POSE_UNIT, ...)."""
     return importlib.import_module(f"{CORE_PACKAGE}.skeleton")
+
+
+def report_failure(operator, err):
+    """Report an exception in Blender's status bar: a VidmocapError as its one line; anything
+    unexpected also prints its traceback to the console for a bug report."""
+    if isinstance(err, vidmocap_error()):
+        operator.report({'ERROR'}, str(err))
+    else:
+        traceback.print_exc()
+        operator.report({'ERROR'}, f"VidMocap failed: {type(err).__name__}: {err}")

@@ -6,12 +6,11 @@ and turn every failure into a report in the status bar.
 """
 
 import time
-import traceback
 
 import bpy
 
 from . import clip_data, pipeline, tracking
-from .core_access import skeleton_model, vidmocap_error
+from .core_access import report_failure, skeleton_model
 
 _STEP_SECONDS = 0.08  # tracking time per modal step, so the UI stays responsive
 
@@ -39,15 +38,6 @@ def _poll_clip(cls, context):
     return clip
 
 
-def _report_failure(op, err):
-    """Report an exception in the status bar; unexpected ones also print their traceback."""
-    if isinstance(err, vidmocap_error()):
-        op.report({'ERROR'}, str(err))
-    else:
-        traceback.print_exc()
-        op.report({'ERROR'}, f"VidMocap failed: {type(err).__name__}: {err}")
-
-
 class VIDMOCAP_OT_add_joint_markers(bpy.types.Operator):
     """Add one track per joint at the current frame, laid out as a stick figure to drag onto the person"""
     bl_idname = "vidmocap.add_joint_markers"
@@ -66,7 +56,7 @@ class VIDMOCAP_OT_add_joint_markers(bpy.types.Operator):
                 track.select = False
             clip_data.place_markers(clip, frame, clip_data.default_layout(clip_data.clip_size(clip)))
         except Exception as err:  # noqa: BLE001 - every failure becomes a report
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         clip.vidmocap.status = f"16 joint markers on frame {frame}: drag them onto the person"
         self.report({'INFO'}, clip.vidmocap.status)
@@ -94,7 +84,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
         try:
             frames, disabled = tracking.track_through(clip)
         except Exception as err:  # noqa: BLE001
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         self._report_done(clip, frames, disabled, stopped=False)
         return {'FINISHED'}
@@ -104,7 +94,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
         try:
             self._run = tracking.ClipTracking(clip)
         except Exception as err:  # noqa: BLE001
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         if self._run.up_to_date:
             self._report_done(clip, 0, 0, stopped=False)
@@ -130,7 +120,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
         except StopIteration:
             return self._end(context, stopped=False)
         except Exception as err:  # noqa: BLE001
-            _report_failure(self, err)
+            report_failure(self, err)
             return self._end(context, stopped=True)
         clip = bpy.data.movieclips.get(self._clip_name)
         status = f"Tracking joints: frame {done}/{total} (Esc stops and keeps what is tracked)"
@@ -156,7 +146,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
         try:
             frames, disabled = self._run.finish()
         except Exception as err:  # noqa: BLE001
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         self._report_done(clip, frames, disabled, stopped=stopped)
         if context.area is not None:
@@ -203,7 +193,7 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
             obj, skeleton = pipeline.build_skeleton(
                 context, clip, progress=lambda done, total, message="": wm.progress_update(done))
         except Exception as err:  # noqa: BLE001
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         finally:
             wm.progress_end()

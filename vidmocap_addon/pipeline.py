@@ -171,10 +171,7 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     name = name or os.path.splitext(os.path.basename(os.path.normpath(clip_path)))[0]
     clip = load_clip(clip_path, name)
     size = clip_data.clip_size(clip)
-    if tuple(markers.image_size) != size:
-        raise vidmocap_error()(f"{markers_path}: image_size {markers.image_size[0]}x"
-                               f"{markers.image_size[1]} does not match the clip's "
-                               f"{size[0]}x{size[1]}")
+    formats.check_marker_image_size(markers, size, markers_path)
     for frame, points in keyframes.items():
         formats.check_inside(points, size, keyframes_path, frame)
     settings = clip.vidmocap

@@ -6,7 +6,6 @@ is picked; saved and loaded as JSON presets), root motion in place or not, foot 
 Operators stay thin: the work is in retarget.py and export.py.
 """
 
-import traceback
 
 import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, IntProperty,
@@ -14,7 +13,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, IntProper
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from . import export, retarget
-from .core_access import core_module, skeleton_model, vidmocap_error
+from .core_access import core_module, report_failure, skeleton_model
 
 
 def _is_vidmocap(obj):
@@ -77,14 +76,6 @@ def _settings(context):
     return context.scene.vidmocap_retarget
 
 
-def _report_failure(op, err):
-    if isinstance(err, vidmocap_error()):
-        op.report({'ERROR'}, str(err))
-    else:
-        traceback.print_exc()
-        op.report({'ERROR'}, f"VidMocap failed: {type(err).__name__}: {err}")
-
-
 class VIDMOCAP_UL_bone_map(bpy.types.UIList):
     def draw_item(self, context, layout, _data, item, _icon, _active_data, _active_prop, _index):
         target = _settings(context).target
@@ -134,7 +125,7 @@ class VIDMOCAP_OT_retarget_preset_save(bpy.types.Operator, ExportHelper):
         try:
             core_module("bone_mapping").save_preset(self.filepath, mapping_of(_settings(context)))
         except Exception as err:  # noqa: BLE001 - reported in the status bar
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         self.report({'INFO'}, f"Saved {self.filepath}")
         return {'FINISHED'}
@@ -152,7 +143,7 @@ class VIDMOCAP_OT_retarget_preset_load(bpy.types.Operator, ImportHelper):
         try:
             mapping = core_module("bone_mapping").load_preset(self.filepath)
         except Exception as err:  # noqa: BLE001 - reported in the status bar
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         fill_mapping(_settings(context), mapping)
         return {'FINISHED'}
@@ -187,7 +178,7 @@ class VIDMOCAP_OT_retarget(bpy.types.Operator):
                 in_place=settings.in_place, foot_contact=settings.foot_contact,
                 view_layer=context.view_layer)
         except Exception as err:  # noqa: BLE001 - reported in the status bar
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         self.report({'INFO'}, f"Retargeted onto {settings.target.name}: Action {action.name}")
         return {'FINISHED'}
@@ -221,7 +212,7 @@ class _ExportBase:
         try:
             self.write(self.filepath, obj, context.scene)
         except Exception as err:  # noqa: BLE001 - reported in the status bar
-            _report_failure(self, err)
+            report_failure(self, err)
             return {'CANCELLED'}
         self.report({'INFO'}, f"Wrote {self.filepath}")
         return {'FINISHED'}
