@@ -98,12 +98,17 @@ def run_demo(out_dir, *, n_frames=SAMPLE_FRAMES, progress_factory=StderrProgress
 def demo_command(args):
     if args.frames < 2:
         raise VidmocapError(f"--frames {args.frames}: the sample needs at least 2 frames")
-    result = run_demo(args.out_dir, n_frames=args.frames)
+    print_summary(run_demo(args.out_dir, n_frames=args.frames))
+
+
+def print_summary(result):
+    """Print where the demo wrote each file and its 2D score on stdout."""
     width = max(len(k) for k in result.files)
     for what, path in result.files.items():
         print(f"{what:<{width}}  {path}")
     s = result.scores
-    print(f"2D score against the sample's ground truth (frames 2-{args.frames}, torso "
+    frames = result.tracks.frames
+    print(f"2D score against the sample's ground truth (frames {frames[1]}-{frames[-1]}, torso "
           f"{s['torso_px']:.0f} px): pck10 {s['pck10']:.3f}  pck20 {s['pck20']:.3f}  "
           f"lost {s['lost']:.3f}  mean error {s['mean_err']:.3f} torso")
 

@@ -49,13 +49,8 @@ def run(out_dir, n_frames):
     result.files["tracks"] = tracks_path
     cli_demo.draw_tracks(result, progress=StderrProgress("overlay"))
     cli_demo.score_tracks(result)
-    width = max(len(k) for k in result.files)
-    for what, path in result.files.items():
-        print(f"{what:<{width}}  {path}")
-    s = result.scores
-    print(f"{summary['frames']} frames keyed; 2D score against the sample's ground truth "
-          f"(torso {s['torso_px']:.0f} px): pck10 {s['pck10']:.3f}  pck20 {s['pck20']:.3f}  "
-          f"lost {s['lost']:.3f}")
+    print(f"{summary['frames']} frames keyed in {files['result.blend']}")
+    cli_demo.print_summary(result)
 
 
 def main():
