@@ -98,6 +98,20 @@ def _jitter(rng, scale):
     return 1.0 if rng is None else 1.0 + rng.uniform(-scale, scale)
 
 
+def _travel(rot, t, *, fps, height_m, speed_mps, turn_deg_per_s, start_xy, heading_deg):
+    """Pose the joint rotations ``rot`` on a root travelling along its facing direction
+    R_z(heading) (0, -1, 0) at ``speed_mps``, turning at ``turn_deg_per_s``; t: (F,) seconds.
+    Returns (F, 16, 3) float64 world metres (before the feet are put on the floor)."""
+    heading = math.radians(heading_deg) + math.radians(turn_deg_per_s) * t
+    dt = 1.0 / float(fps)
+    forward = np.stack([np.sin(heading), -np.cos(heading)], axis=1)
+    travelled = np.cumsum(forward * speed_mps * dt, axis=0) - forward[:1] * speed_mps * dt
+    root = np.zeros((len(t), 3))
+    root[:, :2] = np.asarray(start_xy, dtype=np.float64) + travelled
+    root[:, 2] = REST_POSE_UNIT["pelvis"][2] * height_m
+    return forward_kinematics(rot, root, heading, height_m=height_m)
+
+
 def walk_motion(n_frames, *, fps=30.0, height_m=1.75, speed_mps=1.2, turn_deg_per_s=0.0,
                 start_xy=(0.0, 0.0), heading_deg=0.0, seed=None):
     """A periodic walking gait: (n_frames, 16, 3) float64 world joints, metres (Z up, floor Z=0).
@@ -148,15 +162,8 @@ def walk_motion(n_frames, *, fps=30.0, height_m=1.75, speed_mps=1.2, turn_deg_pe
     rot["spine"] = rot_x(lean) @ rot_z(1.6 * twist) @ rot_y(-0.8 * list_)
     rot["neck"] = rot_x(-0.5 * lean)
     rot["head"] = rot_z(-0.6 * twist)
-    heading = math.radians(heading_deg) + math.radians(turn_deg_per_s) * t
-    # the root moves along the facing direction R_z(heading) (0, -1, 0) at speed_mps
-    dt = 1.0 / float(fps)
-    forward = np.stack([np.sin(heading), -np.cos(heading)], axis=1)
-    travelled = np.cumsum(forward * speed_mps * dt, axis=0) - forward[:1] * speed_mps * dt
-    root = np.zeros((n_frames, 3))
-    root[:, :2] = np.asarray(start_xy, dtype=np.float64) + travelled
-    root[:, 2] = REST_POSE_UNIT["pelvis"][2] * height_m
-    xyz = forward_kinematics(rot, root, heading, height_m=height_m)
+    xyz = _travel(rot, t, fps=fps, height_m=height_m, speed_mps=speed_mps,
+                  turn_deg_per_s=turn_deg_per_s, start_xy=start_xy, heading_deg=heading_deg)
     return _stand_on_floor(xyz, height_m)
 
 
@@ -291,15 +298,8 @@ def run_motion(n_frames, *, fps=30.0, height_m=1.75, speed_mps=3.0, turn_deg_per
     rot["spine"] = rot_x(lean) @ rot_z(1.5 * twist)
     rot["neck"] = rot_x(-0.6 * lean)
     rot["head"] = rot_z(-0.5 * twist)
-    heading = math.radians(heading_deg) + math.radians(turn_deg_per_s) * t
-    dt = 1.0 / float(fps)
-    # the root moves along the facing direction R_z(heading) (0, -1, 0) at speed_mps
-    forward = np.stack([np.sin(heading), -np.cos(heading)], axis=1)
-    travelled = np.cumsum(forward * speed_mps * dt, axis=0) - forward[:1] * speed_mps * dt
-    root = np.zeros((n_frames, 3))
-    root[:, :2] = np.asarray(start_xy, dtype=np.float64) + travelled
-    root[:, 2] = REST_POSE_UNIT["pelvis"][2] * height_m
-    xyz = forward_kinematics(rot, root, heading, height_m=height_m)
+    xyz = _travel(rot, t, fps=fps, height_m=height_m, speed_mps=speed_mps,
+                  turn_deg_per_s=turn_deg_per_s, start_xy=start_xy, heading_deg=heading_deg)
     return _run_on_floor(xyz, stance, fps, height_m)
 
 
