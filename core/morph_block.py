@@ -60,35 +60,42 @@ _REMAP_MAX_ROWS = 32000
 
 
 @functools.lru_cache(maxsize=256)
-def _unit_grid(rows, cols, extension):
-    """Row fractions (rows, 1) from 0 to 1 + extension and column fractions (1, cols) -1/2..1/2."""
-    return (np.linspace(0.0, 1.0 + extension, rows)[:, None],
-            np.linspace(-0.5, 0.5, cols)[None, :])
+def _grid_basis(rows, cols, extension):
+    """Unit grid of a block shape as a basis (3, rows * cols) float64: a row of ones, the row
+    fractions t_i / m from 0 to 1 + extension, the column fractions s_j / n from -1/2 to 1/2.
+    Cached and read-only."""
+    along = np.linspace(0.0, 1.0 + extension, rows)
+    across = np.linspace(-0.5, 0.5, cols)
+    basis = np.stack([np.ones(rows * cols), np.repeat(along, cols), np.tile(across, rows)])
+    basis.flags.writeable = False
+    return basis
 
 
 def block_grids(anchor, theta, length, width, shape):
     """Sub-pixel sample points of K blocks, stacked for one ``cv2.remap``.
 
-    anchor: (K, 2) pixels; theta: (K,) radians; length m: (K,) pixels; width n: (K,) pixels.
+    anchor: (K, 2) or (1, 2) pixels; theta: (K,) radians; length m: (K,) pixels; width n: (K,)
+    pixels (each may also be one value shared by all K blocks).
     Row i runs from the anchor (i = 0) to (1 + extension) m along the middle line; column j
     from -n/2 to +n/2 across it. Returns map_x, map_y: (K * rows, cols) float32.
     """
     anchor = np.asarray(anchor, np.float64).reshape(-1, 2)
-    k = len(anchor)
-    theta = np.asarray(theta, np.float64).reshape(-1) * np.ones(k)
-    length = np.asarray(length, np.float64).reshape(-1) * np.ones(k)
-    width = np.asarray(width, np.float64).reshape(-1) * np.ones(k)
-    along, across = _unit_grid(shape.rows, shape.cols, shape.extension)
+    k = max(len(anchor), np.size(theta), np.size(length), np.size(width))
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
     # t_i = i / (rows - 1) * (1 + e) m,   s_j = (j / (cols - 1) - 1/2) n
-    t = along[None] * length[:, None, None]
-    s = across[None] * width[:, None, None]
     # u = (cos theta, sin theta) along the middle line, v = (-sin theta, cos theta) across it
-    cos_t, sin_t = np.cos(theta)[:, None, None], np.sin(theta)[:, None, None]
-    # X_ij = (x, y) + t_i u + s_j v
-    map_x = anchor[:, 0, None, None] + t * cos_t - s * sin_t
-    map_y = anchor[:, 1, None, None] + t * sin_t + s * cos_t
-    return (map_x.reshape(-1, shape.cols).astype(np.float32),
-            map_y.reshape(-1, shape.cols).astype(np.float32))
+    # X_ij = (x, y) + t_i u + s_j v: for both coordinates of all blocks one product
+    # [x, m cos, -n sin; y, m sin, n cos] (2K, 3) @ [1; t / m; s / n] (3, rows * cols)
+    coef = np.empty((2, k, 3))
+    coef[:, :, 0] = anchor.T
+    coef[0, :, 1] = length * cos_t
+    coef[0, :, 2] = -(width * sin_t)
+    coef[1, :, 1] = length * sin_t
+    coef[1, :, 2] = width * cos_t
+    maps = (coef.reshape(2 * k, 3) @ _grid_basis(shape.rows, shape.cols, shape.extension)
+            ).astype(np.float32)
+    return (maps[:k].reshape(k * shape.rows, shape.cols),
+            maps[k:].reshape(k * shape.rows, shape.cols))
 
 
 def sample_blocks(image, map_x, map_y, rows):
@@ -174,25 +181,39 @@ class SearchResult:
 
 
 def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.25,
-                refine_rings=2):
+                refine_rings=2, independent=False):
     """Search path of figure 4 with the paper's stopping rule, then coarse-to-fine refinement.
 
     cost_fn(points (K, 2), level) -> (costs (K,), extras (K, ...) array or None); lower cost is
     better (cost = 1 / S); ``level`` is 0 on the coarse walk and n on the n-th halving of the
-    step. Rings of growing radius (``step`` pixels apart) are visited around ``centre``; after ring ``min_rings`` the walk stops as soon as one whole ring brings no better cost, or at
+    step. Rings of growing radius (``step`` pixels apart) are visited around ``centre``; after
+    ring ``min_rings`` the walk stops as soon as one whole ring brings no better cost, or at
     ``max_rings``. The search then repeats around the best point with the step halved (at most
     ``refine_rings`` rings, same stopping rule) until the step is below ``final_step``.
+    independent: cost_fn's values do not depend on its earlier calls; ring min_rings + 1,
+    which the walk always visits, is then evaluated in the same call as rings 0..min_rings
+    (fewer calls, the same result).
     """
     centre = np.asarray(centre, np.float64).reshape(2)
     min_rings = min(min_rings, max_rings)
-    first = np.vstack([ring_offsets(r) for r in range(min_rings + 1)])
+    batched = min(min_rings + 1, max_rings) if independent else min_rings
+    first = np.vstack([ring_offsets(r) for r in range(batched + 1)])
     costs, extras = cost_fn(centre + first * step, 0)
-    k = int(np.argmin(costs))
+    inner = (2 * min_rings + 1) ** 2  # rings 0..min_rings: the first (2 r + 1)^2 points
+    k = int(np.argmin(costs[:inner]))
     best_point, best_cost = centre + first[k] * step, float(costs[k])
     best_extra = None if extras is None else extras[k]
     evaluated = len(first)
     rings = min_rings
-    for r in range(min_rings + 1, max_rings + 1):
+    walk_on = True
+    if batched > min_rings:
+        rings = batched
+        k = inner + int(np.argmin(costs[inner:]))
+        walk_on = costs[k] < best_cost  # else a whole ring without a better similarity
+        if walk_on:
+            best_point, best_cost = centre + first[k] * step, float(costs[k])
+            best_extra = None if extras is None else extras[k]
+    for r in range(batched + 1, max_rings + 1 if walk_on else 0):
         offsets = ring_offsets(r)
         costs, extras = cost_fn(centre + offsets * step, 0)
         evaluated += len(offsets)
@@ -243,49 +264,77 @@ class BlockModel:
         self.weights = region_weights(shape.rows, shape.cols, shape.centre_weight,
                                       shape.margin_weight)
         self.channel_weights = channel_weights_bgr(shape.rgb_weights)
+        self._channels = self.first.shape[-1]
         # equations 3-5 flattened: D = |X - X'| . w with w_ijc = W_region(i,j) W_c / sum W_region
+        # over all C channels of a sample (weight 0 on a foreground channel), so the samples
+        # of ``cv2.remap`` are used as they come, without a copy
         wn = (self.weights / self.weights.sum()).ravel()
-        self._w_pixel = wn.astype(np.float32)                                   # (N,)
-        self._w_flat = np.outer(wn, self.channel_weights).ravel().astype(np.float32)  # (N*3,)
-        self._shares = np.array([self.anchor_share, 1.0 - self.anchor_share], np.float32)
+        channel_w = np.zeros(self._channels, np.float32)
+        channel_w[:3] = self.channel_weights
+        self._w_flat = np.outer(wn, channel_w).ravel().astype(np.float32)      # (N*C,)
+        # weighted mean colour of a flattened block: (N*C,) @ (N*C, C) -> (C,), 0 for fg
+        colour_eye = np.diag((np.arange(self._channels) < 3).astype(np.float32))
+        self._w_mean = np.kron(wn[:, None], colour_eye).astype(np.float32)      # (N*C, C)
+        # D = a D(first) + (1 - a) D(adapted), each (1 - z) D(plain) + z D(zero-mean): the
+        # four L1 distances (plain first, plain adapted, zero-mean first, zero-mean adapted)
+        a, z = self.anchor_share, self.zero_mean_share
+        self._mix = (np.array([(1 - z) * a, (1 - z) * (1 - a), z * a, z * (1 - a)])
+                     if z > 0.0 else np.array([a, 1 - a]))
         middle = np.zeros((shape.rows, shape.cols), np.float32)
         middle[:, (shape.cols - 1) // 2: shape.cols // 2 + 1] = 1.0
-        self._w_middle = (middle / middle.sum()).ravel()
+        self._middle_cols = slice((shape.cols - 1) // 2, shape.cols // 2 + 1)
+        # weight of each middle-line sample: (rows, middle columns), sums to 1
+        self._w_middle = (middle / middle.sum())[:, self._middle_cols].ravel()
         self._stack_templates()
 
     def _stack_templates(self):
         n = self.shape.rows * self.shape.cols
-        self._templates = np.stack([self.first[..., :3], self.adapted[..., :3]]).reshape(2, n, 3)
-        self._template_means = np.einsum("tnc,n->tc", self._templates, self._w_pixel)
+        templates = np.stack([self.first, self.adapted]).reshape(2, -1)        # (2, N * C)
+        references = [templates]
+        if self.zero_mean_share > 0.0:
+            # X' - mean(X'): the templates with their weighted mean colour (equation 5's
+            # weights) removed, foreground channel kept, for the zero-mean distance
+            references.append(templates - np.tile(templates @ self._w_mean, n))
+        # the references (plain first, plain adapted[, zero-mean first, zero-mean adapted]),
+        # tiled for ``cv2.absdiff`` against K candidates on the next call (capacity grows)
+        self._references = np.concatenate(references).astype(np.float32)       # (R, N * C)
+        self._tiled = np.empty((len(self._references), 0, self._references.shape[1]),
+                               np.float32)
+
+    def _tiled_references(self, k):
+        """(R, >= K, N * C) float32: each reference repeated for K candidates."""
+        if self._tiled.shape[1] < k:
+            self._tiled = np.repeat(self._references[:, None, :], k, axis=1)
+        return self._tiled
 
     def difference(self, samples):
         """D (K,) of candidate blocks (K, rows, cols, C) against the model (S = 1 / D)."""
         k = samples.shape[0]
         n = self.shape.rows * self.shape.cols
-        colours = samples[..., :3].reshape(k, n, 3)
-        # X_ij - X'_ij for both templates: (K, 2, N, 3)
-        delta = colours[:, None] - self._templates[None]
-        if self.zero_mean_share > 0.0:
-            # remove each block's weighted mean colour: (K, 2, 3)
-            # mean(X) - mean(X'): (K, 2, 3)
-            shift = (np.einsum("knc,n->kc", colours, self._w_pixel)[:, None, :]
-                     - self._template_means[None])
-            plain = np.abs(delta).reshape(k, 2, n * 3) @ self._w_flat     # (K, 2)
-            delta -= shift[:, :, None, :]
-            zero_mean = np.abs(delta, out=delta).reshape(k, 2, n * 3) @ self._w_flat
-            z = self.zero_mean_share
-            d = (1.0 - z) * plain + z * zero_mean
-        else:
-            d = np.abs(delta).reshape(k, 2, n * 3) @ self._w_flat
-        # D = a D(first) + (1 - a) D(adapted)
-        out = d @ self._shares
-        if self.foreground_weight > 0.0 and samples.shape[-1] > 3:
+        x = np.ascontiguousarray(samples, np.float32).reshape(k, -1)           # (K, N * C)
+        tiled = self._tiled_references(k)
+        rows = np.empty((len(tiled), k, x.shape[1]), np.float32)
+        # diff = |X_ij - X'_ij| per channel, for both templates                 (3)
+        cv2.absdiff(x, tiled[0, :k], dst=rows[0])
+        cv2.absdiff(x, tiled[1, :k], dst=rows[1])
+        if len(tiled) == 4:
+            # X - mean(X), each block's weighted mean colour removed (foreground channel kept)
+            centred = x - np.repeat((x @ self._w_mean)[:, None, :], n, axis=1).reshape(k, -1)
+            # |(X - mean(X)) - (X' - mean(X'))| for both templates
+            cv2.absdiff(centred, tiled[2, :k], dst=rows[2])
+            cv2.absdiff(centred, tiled[3, :k], dst=rows[3])
+        # the weighted L1 distances (R, K) of equations 3-5, mixed into D
+        dist = (rows.reshape(-1, x.shape[1]) @ self._w_flat).reshape(len(rows), k)
+        out = self._mix @ dist.astype(np.float64)
+        if self.foreground_weight > 0.0 and self._channels > 3:
             # share of the middle line lying on background colours (p_fg < 1/2), hinged so a
             # block is never pulled towards the body's bulk, only pushed off the background
-            fg = samples[..., 3].reshape(k, n)
-            off_body = np.clip(1.0 - 2.0 * fg, 0.0, 1.0) @ self._w_middle
+            # (p_fg >= 0 and the middle weights sum to 1, so the share
+            # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
+            fg = x.reshape(samples.shape)[:, :, self._middle_cols, 3].reshape(k, -1)
+            off_body = 1.0 - 2.0 * (np.minimum(fg, 0.5) @ self._w_middle)
             out = out + self.foreground_weight * off_body
-        return out.astype(np.float64)
+        return out
 
     def adapt(self, sample, rate):
         """Linear weighting: adapted = (1 - rate) adapted + rate sample."""
@@ -360,18 +409,20 @@ def search_anchored_block(image, model, *, anchor, tip, width, step, max_rings, 
     anchor = np.asarray(anchor, np.float64).reshape(2)
 
     def cost_fn(points, level):
-        thetas, lengths = anchored_block_params(anchor, points)
-        lengths = np.maximum(lengths, 1e-3)
+        # theta and m of each block from the anchor to the candidate tip
+        extras = np.empty((len(points), 2))
+        delta = points - anchor
+        thetas = np.arctan2(delta[:, 1], delta[:, 0], out=extras[:, 0])
+        lengths = np.maximum(np.hypot(delta[:, 0], delta[:, 1]), 1e-3, out=extras[:, 1])
         widths = width_per_length * lengths if width_per_length is not None else width
-        anchors = np.broadcast_to(anchor, points.shape)
-        map_x, map_y = block_grids(anchors, thetas, lengths, widths, model.shape)
+        map_x, map_y = block_grids(anchor[None], thetas, lengths, widths, model.shape)
         cost = model.difference(sample_blocks(image, map_x, map_y, model.shape.rows))
         if extra_cost is not None:
             cost = cost + extra_cost(points, thetas, lengths)
-        return cost, np.stack([thetas, lengths], axis=1)
+        return cost, extras
 
     return ring_search(cost_fn, tip, step=step, max_rings=max_rings, min_rings=min_rings,
-                       final_step=final_step, refine_rings=refine_rings)
+                       final_step=final_step, refine_rings=refine_rings, independent=True)
 
 
 def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width, lower_width,
@@ -404,4 +455,4 @@ def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width,
         return cost, np.stack([th_up, ln_up], axis=1)
 
     return ring_search(cost_fn, joint, step=step, max_rings=max_rings, min_rings=min_rings,
-                       final_step=final_step, refine_rings=refine_rings)
+                       final_step=final_step, refine_rings=refine_rings, independent=True)

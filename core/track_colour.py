@@ -20,9 +20,10 @@ SHIFT = 4  # 256 / 16
 
 def bin_index(image_u8):
     """(H, W, 3) uint8 -> (H, W) int bin numbers in 0..4095."""
-    q = (image_u8 >> SHIFT).astype(np.uint16)
+    q = image_u8 >> SHIFT
     # (q_B * 16 + q_G) * 16 + q_R
-    return (q[..., 0] << 8) | (q[..., 1] << 4) | q[..., 2]
+    return ((q[..., 0].astype(np.uint16) << 8) | (q[..., 1].astype(np.uint16) << 4)
+            | q[..., 2])
 
 
 def body_mask(shape_hw, segments, widths, scale=1.0):
@@ -60,4 +61,4 @@ class ForegroundModel:
 
     def probability(self, image_u8):
         """(H, W) float32 foreground probability of every pixel."""
-        return self.lut[bin_index(image_u8)]
+        return np.take(self.lut, bin_index(image_u8))

@@ -290,14 +290,19 @@ class TrackingRun:
         norm = state.length_px * length_scale
 
         reference = state.marked_length * length_scale
+        prev_length = state.prev_length
+        # cost = typical (w_p |P - P_pred|^2 / L^2 + k (w_l (m - m_prev)^2 / L^2
+        #                 + w_r log(m / m_ref)^2)),  L = the part's length, k its length_prior
+        c_pred = typical * o.prediction_weight / norm ** 2
+        c_len = typical * part.length_prior * o.length_weight / norm ** 2
+        c_ref = typical * part.length_prior * o.reference_length_weight
 
         def cost(points, thetas, lengths):
-            dist2 = np.sum((points - pred[None]) ** 2, axis=1) / norm ** 2
-            dlen2 = ((lengths - state.prev_length) / norm) ** 2
-            dref2 = np.log(np.maximum(lengths, 1e-3) / reference) ** 2
-            out = typical * (o.prediction_weight * dist2 + part.length_prior
-                             * (o.length_weight * dlen2 + o.reference_length_weight * dref2))
-            return np.where((lengths < lo) | (lengths > hi), np.inf, out)
+            d = points - pred
+            out = (c_pred * (d[:, 0] ** 2 + d[:, 1] ** 2) + c_len * (lengths - prev_length) ** 2
+                   + c_ref * np.log(np.maximum(lengths, 1e-3) / reference) ** 2)
+            out[(lengths < lo) | (lengths > hi)] = np.inf
+            return out
         return cost
 
     def _clamp_length(self, state, anchor, tip, scale):

@@ -89,6 +89,29 @@ def test_ring_search_stops_after_a_ring_without_improvement():
     assert result.rings == 4
 
 
+@pytest.mark.parametrize("target", [(3.3, -1.7), (0.4, 0.2), (1.6, 0.9), (30.0, 2.0)])
+def test_independent_ring_search_batches_calls_with_the_same_result(target):
+    """Evaluating ring min_rings + 1 in the first call changes nothing but the call count."""
+    target = np.array(target)
+    results, calls = [], []
+    for independent in (False, True):
+        log = []
+
+        def cost_fn(points, level):
+            log.append(len(points))
+            return np.hypot(*(points - target).T), points.copy()
+
+        results.append(ring_search(cost_fn, (0.0, 0.0), step=1.0, max_rings=6, min_rings=2,
+                                   final_step=0.1, refine_rings=1, independent=independent))
+        calls.append(log)
+    plain, batched = results
+    np.testing.assert_array_equal(plain.point, batched.point)
+    np.testing.assert_array_equal(plain.extra, batched.extra)
+    assert (plain.cost, plain.evaluated, plain.rings) == (batched.cost, batched.evaluated,
+                                                          batched.rings)
+    assert len(calls[1]) == len(calls[0]) - 1 and calls[1][0] == 49
+
+
 @pytest.mark.parametrize("angle_deg, scale, shift", [
     (0.0, 1.0, (3.4, -2.3)),
     (8.0, 1.0, (1.2, 0.7)),
@@ -143,6 +166,31 @@ def test_block_model_matches_equations_3_to_5(rng):
     expected = (0.25 * block_difference(first, samples, *args)
                 + 0.75 * block_difference(model.adapted, samples, *args))
     np.testing.assert_allclose(model.difference(samples), expected, rtol=1e-4)
+
+
+def test_block_model_with_a_foreground_channel_matches_the_reference(rng):
+    """4 channels (colours + p_fg): D of the colours (zero-mean share, both templates) plus the
+    hinged background share of the middle line, against the formulas written out."""
+    shape = BlockShape(rows=6, cols=5, centre_weight=2.0, margin_weight=1.0)
+    first = rng.uniform(0, 255, (6, 5, 4)).astype(np.float32)
+    first[..., 3] = rng.uniform(0, 1, (6, 5))
+    model = BlockModel(shape, first, anchor_share=0.5, zero_mean_share=0.3,
+                       foreground_weight=30.0)
+    adapted = first.copy()
+    adapted[..., :3] = rng.uniform(0, 255, (6, 5, 3))
+    model.adapt(adapted, 0.3)
+    samples = rng.uniform(0, 255, (9, 6, 5, 4)).astype(np.float64)
+    samples[..., 3] = rng.uniform(0, 1, (9, 6, 5))
+    args = (model.weights, model.channel_weights, 0.3)
+    colours = samples[..., :3]
+    expected = (0.5 * block_difference(first[..., :3], colours, *args)
+                + 0.5 * block_difference(model.adapted[..., :3], colours, *args))
+    middle = samples[:, :, 2, 3]   # the middle column of a 5-wide block
+    expected += 30.0 * np.clip(1.0 - 2.0 * middle, 0.0, 1.0).mean(axis=1)
+    np.testing.assert_allclose(model.difference(samples), expected, rtol=1e-4)
+    # a larger batch after a smaller one (the tiled references grow) gives the same values
+    np.testing.assert_allclose(model.difference(np.concatenate([samples, samples]))[:9],
+                               model.difference(samples), rtol=1e-6)
 
 
 def test_foreground_channel_penalises_blocks_on_background():
