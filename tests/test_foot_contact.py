@@ -129,3 +129,40 @@ def test_bad_input():
     joints[3, J["ankle_l"], 0] = np.nan
     with pytest.raises(VidmocapError, match="NaN"):
         fc.clean_foot_contact(joints, FPS)
+
+
+def _solve_like_walk(rng, *, noise_m=0.03, drift_m=0.10):
+    """The planted walk with the ankles as our own solves give them: seeded noise of
+    ``noise_m`` per axis on every frame and a slow drift of ``drift_m`` (one sine period over
+    the clip, in x, y and z). Returns (joints, clean ankles (F, 2, 3), stance (F, 2))."""
+    joints, stance = _planted_walk()
+    clean = joints[:, ANKLES].copy()
+    phase = np.linspace(0.0, 2.0 * np.pi, len(joints))[:, None]
+    drift = drift_m * np.sin(phase + np.array([0.0, 1.0, 2.0]))            # (F, 3)
+    noisy = joints.copy()
+    noisy[:, ANKLES] += drift[:, None] + rng.normal(scale=noise_m, size=clean.shape)
+    return noisy, clean, stance
+
+
+def test_solve_like_noise_stances_found_and_pinned(rng):
+    """3 cm per axis and frame on the ankles and a 10 cm drift, as core.reconstruct.solve
+    gives on the walk clip, where the absolute thresholds find almost no stance: the relative
+    test (the planted foot is the slower by far) finds >= 85 % of the stance frames (91-97 %
+    measured over seeds 0-7), >= 80 % of its contact frames have the clean ankle within 1 cm
+    of the floor (87-90 %), and during the true stances the drift drops from > 8 cm to
+    < 4 cm per contact on average (94-115 mm -> 8-27 mm)."""
+    joints, clean, stance = _solve_like_walk(rng)
+    result = fc.clean_foot_contact(joints, FPS)
+    on_floor = clean[:, :, 2] < clean[:, :, 2].min() + 0.01
+    recall = (result.contact & stance).sum() / stance.sum()
+    precision = (result.contact & on_floor).sum() / max(result.contact.sum(), 1)
+    before = fc.contact_drift(joints[:, ANKLES], stance)
+    after = fc.contact_drift(result.ankles, stance)
+    print(f"recall {recall:.2f} precision {precision:.2f} drift before (mm) "
+          f"{1000 * before.mean():.0f} after {1000 * after.mean():.0f}")
+    assert recall >= 0.85
+    assert precision >= 0.8
+    assert before.mean() > 0.08
+    assert after.mean() < 0.04
+    moved = np.abs(result.joints - joints).max(axis=(0, 2)) > 0
+    assert set(np.flatnonzero(moved)) <= {J["knee_l"], J["knee_r"], J["ankle_l"], J["ankle_r"]}
