@@ -23,10 +23,6 @@ def context_clip(context):
     return context.scene.active_clip if context.scene else None
 
 
-def _has_joint_tracks(clip):
-    return all(clip.tracking.tracks.get(name) is not None for name in skeleton_model().JOINTS)
-
-
 def _poll_clip(cls, context):
     clip = context_clip(context)
     if clip is None:
@@ -34,6 +30,18 @@ def _poll_clip(cls, context):
         return None
     if clip.size[0] <= 0 or clip.size[1] <= 0:
         cls.poll_message_set("Blender cannot read this clip's frames")
+        return None
+    return clip
+
+
+def _poll_joint_clip(cls, context, missing_message):
+    """The context's clip if it has the 16 joint tracks; else None, with the poll message set
+    (``missing_message`` when the joint tracks are missing)."""
+    clip = _poll_clip(cls, context)
+    if clip is None:
+        return None
+    if not all(clip.tracking.tracks.get(name) is not None for name in skeleton_model().JOINTS):
+        cls.poll_message_set(missing_message)
         return None
     return clip
 
@@ -71,13 +79,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        clip = _poll_clip(cls, context)
-        if clip is None:
-            return False
-        if not _has_joint_tracks(clip):
-            cls.poll_message_set("Add Joint Markers first")
-            return False
-        return True
+        return _poll_joint_clip(cls, context, "Add Joint Markers first") is not None
 
     def execute(self, context):
         clip = context_clip(context)
@@ -171,11 +173,8 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        clip = _poll_clip(cls, context)
+        clip = _poll_joint_clip(cls, context, "Add Joint Markers and Track Joints first")
         if clip is None:
-            return False
-        if not _has_joint_tracks(clip):
-            cls.poll_message_set("Add Joint Markers and Track Joints first")
             return False
         if len(clip.tracking.tracks[skeleton_model().JOINTS[0]].markers) < 2:
             cls.poll_message_set("Track Joints first: the joints have markers on one frame only")
