@@ -14,11 +14,11 @@ Recognised naming schemes, tried in this order:
   ``LeftCollar``, ``UpperLeg_L``), with the side written as Left/Right, .L/.R, _l/_r, L_/R_.
 """
 
-import json
 import re
 
 from .atomic import write_json
 from .errors import VidmocapError
+from .formats import load_json
 from .skeleton import BONES
 
 SLOTS = ("pelvis",) + tuple(name for name, _head, _tail in BONES)
@@ -185,15 +185,7 @@ def save_preset(path, mapping):
 
 def load_preset(path):
     """Read a JSON preset written by ``save_preset``: {slot: bone name or ""} for every slot."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
-    except FileNotFoundError:
-        raise VidmocapError(f"{path}: no such bone-mapping preset") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise VidmocapError(f"{path}: cannot read the bone-mapping preset ({err})") from None
-    except json.JSONDecodeError as err:
-        raise VidmocapError(f"{path}: not JSON ({err.msg} at line {err.lineno})") from None
+    data = load_json(path, "bone-mapping preset")
     if not isinstance(data, dict) or data.get("format") != PRESET_FORMAT:
         raise VidmocapError(f"{path}: not a VidMocap bone-mapping preset")
     if data.get("version") != PRESET_VERSION:

@@ -67,7 +67,9 @@ class Skeleton3D:
     extra: dict = field(default_factory=dict)
 
 
-def _load_json(path, what):
+def load_json(path, what):
+    """Parse a JSON file; a missing, unreadable or malformed one is a VidmocapError naming it
+    (``what`` names the kind of file in the message)."""
     try:
         with open(path, encoding="utf-8") as f:
             return json.load(f)
@@ -145,7 +147,7 @@ def _parse_marker_set(data, path, *, require_all):
 
 def read_markers(path):
     """Read a markers.json with all 16 joints; returns Markers."""
-    size, frame, points = _parse_marker_set(_load_json(path, "marker"), path, require_all=True)
+    size, frame, points = _parse_marker_set(load_json(path, "marker"), path, require_all=True)
     xy = np.array([points[name] for name in JOINTS], dtype=np.float64)
     return Markers(image_size=size, frame=frame, xy=xy)
 
@@ -156,7 +158,7 @@ def read_keyframes(path):
     Accepted forms: one marker set (as markers.json, any subset of joints), a list of them, or
     {"image_size": [W, H], "keyframes": [{"frame": F, "joints": {...}}, ...]}.
     """
-    data = _load_json(path, "keyframe")
+    data = load_json(path, "keyframe")
     if isinstance(data, dict) and "keyframes" in data:
         size = data.get("image_size")
         sets = [dict(item, image_size=size) if isinstance(item, dict) else item
@@ -194,7 +196,7 @@ def write_tracks(path, tracks):
 
 def read_tracks(path):
     """Read a tracks.json; returns Tracks. Raises VidmocapError naming the file and joint."""
-    data = _load_json(path, "tracks")
+    data = load_json(path, "tracks")
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict) or "frames" not in data:
         raise VidmocapError(f"{path}: not a tracks file (needs 'frames' and 'joints')")
     frames = np.asarray(data["frames"])
@@ -248,7 +250,7 @@ def write_skeleton(path, skeleton):
 
 def read_skeleton(path):
     """Read a skeleton.json; returns Skeleton3D (keys beyond the format go to ``extra``)."""
-    data = _load_json(path, "skeleton")
+    data = load_json(path, "skeleton")
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict) or "camera" not in data:
         raise VidmocapError(f"{path}: not a skeleton file (needs 'frames', 'camera' and 'joints')")
     try:
