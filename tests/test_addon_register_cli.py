@@ -148,20 +148,13 @@ def walk_320(tmp_path_factory, addon):
     synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic missing")
     pytest.importorskip("core.tracker", reason="core.tracker not written yet")
     pytest.importorskip("core.reconstruct", reason="core.reconstruct not written yet")
-    from test_addon_retarget import _mixamo_target
+    from test_addon_retarget import save_character_blend
     folder = tmp_path_factory.mktemp("walk320")
     synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=12, image_size=(320, 180))
     focal = json.loads((folder / "walk" / "gt.json").read_text())["camera"]["focal_px"]
     pipeline.reset_file()
     scene = bpy.context.scene
-    rig = _mixamo_target(scene)
-    body = bpy.data.objects.new("Body", bpy.data.meshes.new("Body"))
-    scene.collection.objects.link(body)
-    body.parent = rig
-    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", 'POINT'))
-    scene.collection.objects.link(lamp)
-    blend = folder / "character.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    blend = save_character_blend(scene, folder / "character.blend")
     pipeline.reset_file()
     return folder / "walk", focal, blend
 

@@ -394,19 +394,25 @@ def test_panel_operators(scene, registered_ui, tmp_path):
         bpy.ops.vidmocap.retarget()
 
 
+def save_character_blend(scene, path):
+    """Save a copy of the open file with the Mixamo target, a mesh parented to it ("Body") and a
+    lamp added to ``scene``, as a character .blend for ``--retarget``; returns ``path``."""
+    rig = _mixamo_target(scene)
+    body = bpy.data.objects.new("Body", bpy.data.meshes.new("Body"))
+    scene.collection.objects.link(body)
+    body.parent = rig
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", 'POINT'))
+    scene.collection.objects.link(lamp)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return path
+
+
 def test_headless_load_retarget_export(scene, tmp_path):
     """What `--retarget FILE.blend:ARMATURE --fbx out.fbx` runs: append the rig (with the mesh
     parented to it) from a .blend, retarget, write FBX; bad names are one-line errors."""
     from core.errors import VidmocapError
     from vidmocap_addon import export, retarget as addon_rt
-    rig = _mixamo_target(scene)
-    mesh = bpy.data.objects.new("Body", bpy.data.meshes.new("Body"))
-    scene.collection.objects.link(mesh)
-    mesh.parent = rig
-    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", 'POINT'))
-    scene.collection.objects.link(lamp)
-    blend = tmp_path / "character.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    blend = save_character_blend(scene, tmp_path / "character.blend")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps = FPS
