@@ -4,7 +4,10 @@ A joint lies on its pixel's viewing ray at its bone's length from its (known) pa
 intersection of a ray and a sphere, two points (the bone pointing towards or away from the
 camera), or none when the ray misses the sphere (then the sphere's point closest to the ray).
 The paper takes the joints one by one; here the two-way choices of a group of joints (a limb:
-elbow and wrist; the pelvis with the hips; ...) are decided together over all frames by dynamic
+elbow and wrist; the pelvis with the hips; ...), with a third choice per joint, the bone lying
+across the view a little shorter than its length (a bone seen at nearly its full length gives
+two intersections that a pixel of noise or a per cent of length error throws tens of centimetres
+towards or away from the camera), are decided together over all frames by dynamic
 programming (Viterbi) on the state (choice at t-1, choice at t): the cost adds joint limits and
 body shape per frame (weighted by the 2D track's confidence) and the joints' acceleration from
 frame to frame, so the path through a crossing (the bone perpendicular to the ray, where both
@@ -42,23 +45,43 @@ def ray_sphere(rays, centres, length):
     return out
 
 
-def group_states(rays, anchors, chain, lengths):
-    """Positions of a group's joints under each combination of near/far choices.
+def ray_foot(rays, centres):
+    """The point of each unit ray (F, 3) nearest to its centre (F, 3), metres, and its distance
+    from the centre: ((F, 3), (F,)). A point behind the camera is taken at the camera."""
+    along = np.maximum(np.einsum("fi,fi->f", rays, centres), 0.0)
+    points = along[:, None] * rays
+    return points, np.linalg.norm(points - centres, axis=1)
+
+
+def group_states(rays, anchors, chain, lengths, *, in_plane=False):
+    """Positions of a group's joints under each combination of choices.
 
     rays: {joint: (F, 3) unit rays}; anchors: {joint: (F, 3)} known joints; chain: list of
     (joint, parent) with each parent an anchor or earlier in the chain; lengths: {joint: bone
-    length m}. Returns (F, S, K, 3) positions, S = 2**K states (bit k of a state: joint k far).
+    length m}. Each joint is near (0) or far (1) on its ray (ray_sphere) or, with ``in_plane``,
+    also (2) the ray's point nearest its parent: the bone as seen, across the view, shorter
+    than its length. Returns ((F, S, K, 3) positions m, (F, S) shortfall): S = 2**K states (3**K
+    with ``in_plane``), digit k of a state (base 2 or 3, first joint most significant) joint k's
+    choice; shortfall the sum over the group's in-plane joints of ((length - distance) /
+    length)^2 (0 for near/far choices).
     """
     count = len(chain)
     frames = next(iter(rays.values())).shape[0]
-    states = list(itertools.product((0, 1), repeat=count))
+    states = list(itertools.product((0, 1, 2) if in_plane else (0, 1), repeat=count))
     out = np.empty((frames, len(states), count, 3))
+    shortfall = np.zeros((frames, len(states)))
     for s, choice in enumerate(states):
         known = dict(anchors)
         for k, (joint, parent) in enumerate(chain):
-            known[joint] = ray_sphere(rays[joint], known[parent], lengths[joint])[:, choice[k]]
+            if choice[k] == 2:
+                known[joint], distance = ray_foot(rays[joint], known[parent])
+                short = np.maximum(lengths[joint] - distance, 0.0) / lengths[joint]
+                shortfall[:, s] += short ** 2
+            else:
+                known[joint] = ray_sphere(rays[joint], known[parent],
+                                          lengths[joint])[:, choice[k]]
             out[:, s, k] = known[joint]
-    return out
+    return out, shortfall
 
 
 def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None):

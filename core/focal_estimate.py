@@ -21,6 +21,8 @@ distance trade off exactly; only the body's depth relief against its distance (p
 and the refinement's priors tell f. See docs/reconstruction.md for the measured accuracy.
 """
 
+import dataclasses
+
 import numpy as np
 
 from .errors import VidmocapError
@@ -29,6 +31,13 @@ GRID_SIZE = 13
 MAX_FRAMES = 60
 FALLBACK_FOCAL_MM = 50.0
 FALLBACK_SENSOR_MM = 36.0
+# the refinement's residual evaluations per candidate (fewer than a solve's: 13 candidates)
+REFINE_EVALUATIONS = 30
+# The candidates are scored without the solve's in-plane choice, which trades bone length for
+# stability and flattens the bone-length cue, and with soft_l1 on every residual (measured on
+# the synthetic walks of docs/reconstruction.md, median |error| 14 %; with the in-plane choice
+# 25 %, with the solve's Cauchy loss on the reprojection 16 %).
+REFINE_LOSS = "soft_l1"
 
 
 def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
@@ -37,13 +46,14 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
     from .reconstruct import clip_bone_lengths, reconstruct_joints, table_lengths, track_noise_px
     from .refine import ClipProblem, refine_clip
 
+    options = dataclasses.replace(options, in_plane_choice=False)
     table = table_lengths(height_m)
     lengths = clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m,
                                 options=options, noise_px=track_noise_px(xy))
     xyz = reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, options=options)
     xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                height_m=height_m, free_lengths=True,
-                               max_evaluations=options.refine_max_evaluations)
+                               max_evaluations=REFINE_EVALUATIONS, loss=REFINE_LOSS)
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m, False)
     residual = problem.residuals(xyz.ravel())
     return float(np.sum(residual[problem.n_reproj:problem.n_reproj + problem.n_bone] ** 2))

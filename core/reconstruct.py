@@ -9,7 +9,8 @@ Steps (each addition to the paper can be switched off in ``SolveOptions`` to mea
 3. the key triangle: first frame by eqs 6-9 (core.calibrate), seeded by solveP3P (addition) or
    by an upright body facing the camera (the paper); later frames by eqs 10-11;
 4. every other joint centre to fringe by ray-sphere intersection, the near/far choice of each
-   bone decided over the whole clip (addition; core.depth_choice) or frame by frame (the paper);
+   bone decided over the whole clip (addition; core.depth_choice), with a third choice, the
+   bone across the view (addition), or frame by frame (the paper);
 5. (addition) a least-squares refinement over the clip (core.refine);
 6. the world frame: Z up, the floor under the feet (core.world_frame).
 Output: Skeleton3D, camera space (x right, y down, z forward), metres; extra carries
@@ -62,6 +63,8 @@ ARM_CROSSING = 0.5
 FOREARM_CROSSING = 0.6
 LEG_CROSSING = 0.3
 NECK_LEAN = 0.18
+# the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
+IN_PLANE_SHORTFALL = 0.03
 # a bone no frame shows at full length keeps at least this share of the table's length
 LENGTH_FLOOR = 0.8
 LEG_RATIO_FLOOR = 0.95
@@ -81,6 +84,8 @@ class SolveOptions:
     p3p_seed: seed eqs 6-9 by solveP3P (else the paper's upright facing body);
     clip_lengths: re-proportion the bones from the clip (else the table's proportions);
     clip_depth_choice: near/far choices by Viterbi over the clip (else frame by frame);
+    in_plane_choice: with clip_depth_choice, a third choice per joint, its bone across the view
+    (depth_choice.group_states), costing its length shortfall over IN_PLANE_SHORTFALL;
     refine: the least-squares refinement over the clip; refine_lengths: let it adjust the bone
     lengths (the standing height stays fixed); length_quantile: share of frames a bone's
     projection bound must cover; accel_sigma_m: the depth choice's acceleration scale (m/frame^2);
@@ -92,12 +97,13 @@ class SolveOptions:
     p3p_seed: bool = True
     clip_lengths: bool = True
     clip_depth_choice: bool = True
+    in_plane_choice: bool = True
     refine: bool = True
     refine_lengths: bool = True
     length_quantile: float = 0.95
     accel_sigma_m: float = 0.03
     focal_range_px: tuple = (0.4, 4.0)
-    refine_max_evaluations: int = 30
+    refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
 
 
@@ -232,11 +238,14 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
         joint_rays = {joint: rays[:, JOINT_INDEX[joint]] for joint, _parent in chain}
         bone_length = {joint: lengths[BONE_BETWEEN[frozenset((joint, parent))]]
                        for joint, parent in chain}
-        states = depth_choice.group_states(joint_rays, known, chain, bone_length)
+        in_plane = options.clip_depth_choice and options.in_plane_choice
+        states, shortfall = depth_choice.group_states(joint_rays, known, chain, bone_length,
+                                                      in_plane=in_plane)
         anchor = known[chain[0][1]]
         if options.clip_depth_choice:
             weight = confidence[:, [JOINT_INDEX[j] for j, _p in chain]].mean(axis=1)
-            unary = weight[:, None] * _group_unary(name, states, known, left, up)
+            unary = weight[:, None] * (_group_unary(name, states, known, left, up)
+                                       + shortfall / IN_PLANE_SHORTFALL ** 2)
             path, cost = depth_choice.viterbi_second_order(states, unary,
                                                            accel_sigma_m=options.accel_sigma_m,
                                                            origin=anchor)
@@ -258,16 +267,46 @@ def table_lengths(height_m):
     return lengths
 
 
+def key_triangle_shape(xy, table, quantile):
+    """The key triangle's (clavicle, shoulder width), metres, from tracks xy (F, 16, 2) px.
+
+    Its rise (chest to the shoulder line's midpoint) and the spine (pelvis to chest) both run
+    along the body's up, so their image lengths keep the 3D ratio from any side (median over
+    the clip, within 0.5-2 times the table's): the rise is that ratio times the table's spine.
+    The width: the image width over the rise is at most the body's (the width is seen whole
+    when the body faces the camera), so its ``quantile`` over the clip times the rise (within
+    0.5-2 times the table's ratio), when the hips ever look frontal (their image width over the
+    spine's at least FACING_SHARE of the table's on that quantile of frames); a clip seen only
+    from the side cannot show the width and keeps the table's (table {bone: m}) width over rise.
+    Only the shape matters downstream: clip_bone_lengths sizes every bone by the triangle.
+    """
+    key_xy = xy[:, KEY_INDEX]
+    width_px = np.linalg.norm(key_xy[:, 0] - key_xy[:, 1], axis=1)
+    rise_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - key_xy[:, 2], axis=1)
+    spine_px = np.linalg.norm(xy[:, JOINT_INDEX["chest"]] - xy[:, JOINT_INDEX["pelvis"]], axis=1)
+    table_clavicle = 0.5 * (table["clavicle_l"] + table["clavicle_r"])
+    table_half = 0.5 * table["shoulder_width"]
+    table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
+    share = np.median(rise_px / np.maximum(spine_px, 1e-6))
+    table_share = table_rise / table["spine"]
+    rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
+    hips_px = np.linalg.norm(xy[:, JOINT_INDEX["hip_l"]] - xy[:, JOINT_INDEX["hip_r"]], axis=1)
+    table_hips = (table["hip_l"] + table["hip_r"]) / table["spine"]
+    table_ratio = 2.0 * table_half / table_rise
+    ratio = np.quantile(width_px / np.maximum(rise_px, 1e-6), quantile)
+    if np.quantile(hips_px / np.maximum(spine_px, 1e-6), quantile) < FACING_SHARE * table_hips:
+        # seen only from the side: the table's width over rise
+        ratio = table_ratio
+    width = float(np.clip(ratio, 0.5 * table_ratio, 2.0 * table_ratio)) * rise
+    return float(np.hypot(rise, 0.5 * width)), width
+
+
 def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m, *, options,
                       noise_px):
     """Bone lengths re-proportioned from the clip: {bone or "shoulder_width": m}.
 
-    The key triangle's shape: its image width over its image height (shoulder line to chest)
-    is at most the body's (the height is seen whole when the body stands upright, the width
-    when it faces the camera), so its ``quantile`` over the clip gives the ratio (kept within
-    0.5-2 times the table's; the table's when the hips never look frontal), the shoulder width
-    for the table's clavicles. Then, with the triangle
-    at that size, each frame gives its depth; a bone a-b can be no shorter than the distance
+    The key triangle's shape from key_triangle_shape. Then, with the triangle at that size,
+    each frame gives its depth; a bone a-b can be no shorter than the distance
     from the parent's point P_a (on its ray at the chest's depth) to the child's ray,
     |P_a| sin(angle between the rays), less the lift that the tracks' jitter (``noise_px``
     (16,) px, track_noise_px of the raw tracks) gives that quantile of a noisy bound. The
@@ -281,25 +320,9 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     quantile = options.length_quantile
     clip_wide = options.clip_depth_choice and options.p3p_seed
     p3p_seed = options.p3p_seed
-    key_xy = xy[:, KEY_INDEX]
-    width_px = np.linalg.norm(key_xy[:, 0] - key_xy[:, 1], axis=1)
-    rise_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - key_xy[:, 2], axis=1)
-    ratio = np.quantile(width_px / np.maximum(rise_px, 1e-6), quantile)
-    clavicle = 0.5 * (table["clavicle_l"] + table["clavicle_r"])
-    half = 0.5 * table["shoulder_width"]
-    table_ratio = 2.0 * half / np.sqrt(clavicle ** 2 - half ** 2)
-    ratio = float(np.clip(ratio, 0.5 * table_ratio, 2.0 * table_ratio))
-    # ... if the body ever faces the camera: the hips' image width over the spine's as wide as
-    # FACING_SHARE of the table's on some frames; a clip seen only from the side keeps the
-    # table's shape
-    hips_px = np.linalg.norm(xy[:, JOINT_INDEX["hip_l"]] - xy[:, JOINT_INDEX["hip_r"]], axis=1)
-    spine_px = np.linalg.norm(xy[:, JOINT_INDEX["chest"]] - xy[:, JOINT_INDEX["pelvis"]], axis=1)
-    table_hips = (table["hip_l"] + table["hip_r"]) / table["spine"]
-    if np.quantile(hips_px / np.maximum(spine_px, 1e-6), quantile) < FACING_SHARE * table_hips:
-        ratio = table_ratio
-    # width w and rise r with w / r = ratio and (w / 2)^2 + r^2 = clavicle^2
     shaped = dict(table)
-    shaped["shoulder_width"] = clavicle * ratio / np.sqrt(1.0 + 0.25 * ratio ** 2)
+    clavicle, shaped["shoulder_width"] = key_triangle_shape(xy, table, quantile)
+    shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
     if clip_wide:
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, shaped,
                                    frame_numbers=np.arange(1, len(xy) + 1))
@@ -317,7 +340,9 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
         # the bone's image length noise in metres at the chest's depth: hypot of its two ends
         noise_m = np.hypot(noise_px[JOINT_INDEX[head]], noise_px[JOINT_INDEX[tail]]) \
             * depth / focal_px
-        bound[name] = float(np.quantile(depth / ray_a[:, 2] * sine - lift * noise_m, quantile))
+        weight = np.minimum(confidence[:, JOINT_INDEX[head]], confidence[:, JOINT_INDEX[tail]])
+        bound[name] = weighted_quantile(depth / ray_a[:, 2] * sine - lift * noise_m, weight,
+                                        quantile)
     lengths = {name: max(bound[name], LENGTH_FLOOR * table[name]) for name, _h, _t in BONES}
     for name in ("clavicle_l", "clavicle_r", "shoulder_width"):
         lengths[name] = shaped[name]
@@ -334,6 +359,19 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     rest = STATURE_REST_FRACTION * height_m
     scale = (height_m - rest) / (stature_of(lengths, height_m) - rest)
     return {name: value * scale for name, value in lengths.items()}
+
+
+def weighted_quantile(values, weights, quantile):
+    """The ``quantile`` of values (N,) with weights (N,) >= 0 (all equal: np.quantile's linear
+    interpolation between order statistics); no weight at all: unweighted."""
+    if not np.any(weights > 0):
+        weights = np.ones_like(values)
+    order = np.argsort(values)
+    values, weights = values[order], weights[order]
+    # the weighted order statistics' positions, 0 .. 1 from the first to the last
+    cumulative = np.cumsum(weights) - 0.5 * weights
+    position = (cumulative - cumulative[0]) / max(cumulative[-1] - cumulative[0], 1e-12)
+    return float(np.interp(quantile, position, values))
 
 
 def track_noise_px(xy):

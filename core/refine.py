@@ -8,8 +8,11 @@ log-scale per bone (left and right share theirs). Residuals, each divided by its
 - smooth motion (X[t+1] - 2 X[t] + X[t-1]) / SIGMA_ACCEL_M      every joint and coordinate
 - lengths       log(L / L_start) / SIGMA_PROPORTION per bone, and the standing height they add up
                 to minus the subject's height, / SIGMA_STATURE_M (fixes the scale)
-scipy.optimize.least_squares (trust region reflective, "soft_l1" robust loss) with the
-analytic Jacobian as a sparse matrix; depths are bounded in front of the camera.
+The reprojection residuals go through a Cauchy loss (a track beyond a few ROBUST_SCALE, such as
+a joint the tracker lost for some frames, stops pulling) as r -> sign(r) s sqrt(log(1 + (r/s)^2)),
+whose square is the Cauchy rho; the other residuals stay quadratic (the bones stay rigid).
+scipy.optimize.least_squares (trust region reflective) with the analytic Jacobian as a sparse
+matrix; depths are bounded in front of the camera.
 """
 
 import numpy as np
@@ -24,6 +27,7 @@ SIGMA_LENGTH_M = 0.005
 SIGMA_ACCEL_M = 0.03
 SIGMA_PROPORTION = 0.15
 SIGMA_STATURE_M = 0.002
+# reprojection residuals (in units of SIGMA_PX) beyond which the Cauchy loss lets go
 ROBUST_SCALE = 3.0
 MIN_DEPTH_M = 0.1
 # inner iterations of the trust-region subproblem (LSMR): the problem is large and stiff, a
@@ -48,11 +52,24 @@ STATURE_WEIGHT = np.array([1.0 if n in ("head", "neck", "spine") else
                            0.5 if n[:-2] in ("thigh", "shin") else 0.0 for n, _h, _t in LINKS])
 
 
+def cauchy_residual(r, scale):
+    """sign(r) scale sqrt(log(1 + (r/scale)^2)) of residuals r (N,), and its derivative (N,)."""
+    u = r / scale
+    log_term = np.log1p(u * u)
+    root = np.sqrt(log_term)
+    # d/dr = |u| / ((1 + u^2) sqrt(log(1 + u^2))), which tends to 1 at r = 0
+    small = root < 1e-8
+    slope = np.where(small, 1.0, np.abs(u) / ((1.0 + u * u) * np.where(small, 1.0, root)))
+    return np.sign(r) * scale * root, slope
+
+
 class ClipProblem:
-    """Residuals and their sparse Jacobian for F frames; see the module docstring."""
+    """Residuals and their sparse Jacobian for F frames; see the module docstring.
+    robust_reprojection: the Cauchy transform of the reprojection residuals (else plain)."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
-                 free_lengths):
+                 free_lengths, robust_reprojection=True):
+        self.robust_reprojection = robust_reprojection
         self.frames = len(xy)
         self.xy = xy
         self.weight = np.sqrt(np.clip(confidence, 0.0, 1.0)) / SIGMA_PX
@@ -123,12 +140,17 @@ class ClipProblem:
             lengths = self.start
         return xyz, lengths
 
+    def _reprojection(self, xyz):
+        """Weighted reprojection residuals (F, 16, 2), in units of SIGMA_PX."""
+        # u = f X / Z + c
+        return (self.focal * xyz[..., :2] / xyz[..., 2:3] + self.principal_point - self.xy) \
+            * self.weight[..., None]
+
     def residuals(self, params):
         xyz, lengths = self.unpack(params)
-        z = xyz[..., 2:3]
-        # u = f X / Z + c
-        reproj = (self.focal * xyz[..., :2] / z + self.principal_point - self.xy) \
-            * self.weight[..., None]
+        reproj = self._reprojection(xyz)
+        if self.robust_reprojection:
+            reproj = cauchy_residual(reproj, ROBUST_SCALE)[0]
         vec = xyz[:, BONE_HEAD] - xyz[:, BONE_TAIL]
         bone = (np.linalg.norm(vec, axis=2) - lengths) / SIGMA_LENGTH_M
         # second differences X[t+1] - 2 X[t] + X[t-1]
@@ -148,8 +170,14 @@ class ClipProblem:
         f = self.focal
         zero = np.zeros_like(x)
         # d(f X / Z)/dX = f / Z, d/dZ = -f X / Z^2 (same for Y); order: k, then c
-        values = [w * f / z, zero, -w * f * x / z ** 2,
-                  zero, w * f / z, -w * f * y / z ** 2]
+        # the Cauchy transform's slope per reprojection residual (u, v of each joint and frame)
+        slope_u = slope_v = 1.0
+        if self.robust_reprojection:
+            reproj = self._reprojection(xyz)
+            slope_u = cauchy_residual(reproj[..., 0].ravel(), ROBUST_SCALE)[1]
+            slope_v = cauchy_residual(reproj[..., 1].ravel(), ROBUST_SCALE)[1]
+        values = [slope_u * w * f / z, zero, -slope_u * w * f * x / z ** 2,
+                  zero, slope_v * w * f / z, -slope_v * w * f * y / z ** 2]
         vec = xyz[:, BONE_HEAD] - xyz[:, BONE_TAIL]
         unit = vec / np.maximum(np.linalg.norm(vec, axis=2, keepdims=True), 1e-12)
         unit = unit.reshape(-1, 3) / SIGMA_LENGTH_M
@@ -169,20 +197,23 @@ class ClipProblem:
 
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
-                free_lengths=True, max_evaluations=30):
+                free_lengths=True, max_evaluations=30, loss="cauchy reprojection"):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16).
 
-    lengths: {bone: m}, the starting bone lengths. Returns (xyz (F, 16, 3), {bone: m}).
+    lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
+    docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
+    ROBUST_SCALE, for core.focal_estimate). Returns (xyz (F, 16, 3), {bone: m}).
     """
+    robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
-                          free_lengths)
+                          free_lengths, robust_reprojection=robust)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M
     start[2:problem.n_points:3] = np.maximum(start[2:problem.n_points:3], 1.01 * MIN_DEPTH_M)
     result = least_squares(problem.residuals, start, jac=problem.jacobian,
                            bounds=(lower, np.full(problem.n_params, np.inf)),
-                           loss="soft_l1", f_scale=ROBUST_SCALE, method="trf",
+                           loss="linear" if robust else loss, f_scale=ROBUST_SCALE, method="trf",
                            tr_solver="lsmr", tr_options={"maxiter": LSMR_ITERATIONS},
                            x_scale="jac", max_nfev=max_evaluations)
     refined, refined_lengths = problem.unpack(result.x)

@@ -131,3 +131,21 @@ def test_joints_behind_the_camera_are_an_error():
     # a 2 px focal length puts the body centimetres from the lens, the limbs behind it
     with pytest.raises(VidmocapError, match="behind the camera"):
         solve(tracks, camera=CameraSpec(focal_px=2.0))
+
+
+def test_a_joint_lost_with_low_confidence_does_not_drag_the_body(rng):
+    """The right knee's track 47 px off on 10 of 60 frames, flagged with confidence 0.05 (a
+    tracker losing a joint): the bone lengths weigh frames by confidence, so the body keeps its
+    size and depth (measured: mpjpe 71 mm, the other joints on those frames 115 mm; without the
+    weighting 133 mm and 850 mm; 44 mm clean)."""
+    tracks, truth = _walk_clip(frames=60, seed=3, noise_px=0.5, rng=rng)
+    camera = CameraSpec(focal_px=FOCAL)
+    clean = score_3d(solve(tracks, camera=camera).xyz, truth)["mpjpe_mm"]
+    xy, confidence = tracks.xy.copy(), tracks.confidence.copy()
+    knee = JOINT_INDEX["knee_r"]
+    xy[20:30, knee] += [40.0, -25.0]
+    confidence[20:30, knee] = 0.05
+    lost = solve(Tracks(SIZE, 30.0, tracks.frames, xy, confidence), camera=camera)
+    assert score_3d(lost.xyz, truth)["mpjpe_mm"] < clean + 40.0
+    others = np.delete(np.linalg.norm(lost.xyz[20:30] - truth[20:30], axis=2), knee, axis=1)
+    assert others.mean() < 0.15

@@ -1,0 +1,78 @@
+"""Centre to fringe hypotheses (core.depth_choice) and the key triangle's shape from the image."""
+
+import numpy as np
+import pytest
+
+from core import depth_choice
+from core.reconstruct import key_triangle_shape, table_lengths
+from core.skeleton import JOINT_INDEX
+from core.synthetic import look_at_camera, project, walk_motion
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def test_in_plane_choice_keeps_a_bone_across_the_view():
+    """A 0.4 m bone lying across the view 5 m away, its length taken 2 % too long: near and far
+    throw the child ~8 cm towards and away from the camera; the in-plane choice stays on the
+    ray beside its parent, with the length it lacks as its shortfall."""
+    parent = np.array([[0.0, 0.0, 5.0]])
+    child = np.array([[0.4, 0.0, 5.0]])
+    rays = {"elbow": _unit(child)}
+    length = 0.408
+    states, shortfall = depth_choice.group_states(rays, {"shoulder": parent},
+                                                  [("elbow", "shoulder")], {"elbow": length},
+                                                  in_plane=True)
+    assert states.shape == (1, 3, 1, 3)
+    near, far, across = states[0, :, 0]
+    assert near[2] < 4.95 and far[2] > 5.05
+    assert np.linalg.norm(near - parent[0]) == pytest.approx(length)
+    assert np.linalg.norm(far - parent[0]) == pytest.approx(length)
+    assert np.linalg.norm(across - child[0]) < 0.04
+    assert np.linalg.norm(np.cross(across, rays["elbow"][0])) < 1e-12  # on the ray
+    distance = np.linalg.norm(across - parent[0])
+    assert shortfall[0] == pytest.approx([0.0, 0.0, ((length - distance) / length) ** 2])
+    # a chain of two: 3 x 3 states, the shortfall adds over the chain
+    rays["wrist"] = _unit(np.array([[0.7, 0.0, 5.0]]))
+    states, shortfall = depth_choice.group_states(
+        rays, {"shoulder": parent}, [("elbow", "shoulder"), ("wrist", "elbow")],
+        {"elbow": length, "wrist": 0.3}, in_plane=True)
+    assert states.shape == (1, 9, 2, 3)
+    # state 3 * elbow's choice + wrist's: near/far choices never fall short
+    across_any = np.array([2 in (s // 3, s % 3) for s in range(9)])
+    assert not shortfall[0, ~across_any].any()
+    elbow, wrist = states[0, 8]
+    assert shortfall[0, 8] == pytest.approx(
+        ((length - np.linalg.norm(elbow - parent[0])) / length) ** 2
+        + ((0.3 - np.linalg.norm(wrist - elbow)) / 0.3) ** 2)
+    without, nothing = depth_choice.group_states(
+        rays, {"shoulder": parent}, [("elbow", "shoulder"), ("wrist", "elbow")],
+        {"elbow": length, "wrist": 0.3})
+    assert without.shape == (1, 4, 2, 3) and not nothing.any()
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0])
+@pytest.mark.parametrize("rise_share", [1.0, 0.6])
+def test_key_triangle_rise_is_measured_from_any_side(heading_deg, rise_share):
+    """A walker whose shoulders sit ``rise_share`` of the table's rise above the chest, seen
+    from the front and from the side: the rise comes back within 2 %; the width is the body's
+    from the front, the table's width-to-rise ratio from the side."""
+    height = 1.75
+    world = walk_motion(60, fps=30.0, height_m=height, speed_mps=1.0, heading_deg=heading_deg,
+                        seed=2)
+    table_rise = (0.818 - 0.720) * height
+    for joint in ("shoulder_l", "shoulder_r"):
+        world[:, JOINT_INDEX[joint], 2] -= (1.0 - rise_share) * table_rise
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=900.0,
+                            image_size=(960, 540))
+    table = table_lengths(height)
+    clavicle, width = key_triangle_shape(project(world, camera), table, 0.95)
+    rise = np.sqrt(clavicle ** 2 - 0.25 * width ** 2)
+    assert rise == pytest.approx(rise_share * table_rise, rel=0.02)
+    table_width = table["shoulder_width"]
+    if heading_deg == 0.0:
+        assert width == pytest.approx(table_width, rel=0.03)
+    else:
+        assert width / rise == pytest.approx(table_width / table_rise, rel=0.01)
