@@ -211,8 +211,10 @@ def _table_3d(rows_3d, context):
             lines.append(f"| {r['case']} | {r.get('variant', '-')} | {r.get('source', '-')} | "
                          f"failed: {r['error'].replace('|', '/')} |" + " |" * (len(columns) - 1))
             continue
+        # metres (the subject's height) to the millimetre, the rest to a tenth
         lines.append(f"| {r['case']} | {r.get('variant', '-')} | {r.get('source', '-')} | "
-                     + " | ".join(_num(r.get(k), 1) for k in columns) + " |")
+                     + " | ".join(_num(r.get(k), 3 if k.endswith("_m") else 1)
+                                  for k in columns) + " |")
     lines += ["", "Averages over the clips, with the targets of issue 3 (from ground-truth 2D: "
               "mpjpe <= 50 mm and pa_mpjpe <= 35 mm; end to end: mpjpe <= 90 mm):", "",
               "| variant | from | " + " | ".join(COLUMNS_3D) + " | targets |",
@@ -349,7 +351,13 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
               "alone); rows \"tracked\" from our tracker's tracks of the same run. "
               "bone_spread_mm = mean over the 15 bones of the standard deviation over frames of "
               "the bone's length. The solves run in run.py's own process (not pinned to one CPU); "
-              "extra columns are what run_3d reports beside the metrics.", ""]
+              "extra columns are what run_3d reports beside the metrics. The subject's height "
+              "(the solver's height_m, a user input: an animator types the actor's height) is the "
+              "actor's stature measured from gt.json: the median over frames of the head top's "
+              "height above the lower ankle (world Z), divided by 0.961 (the ankle joint sits "
+              "0.039 of the height above the floor in core.skeleton's proportions); column "
+              "height_m. The row \"full, default height 1.75 m\" solves at the solver's default "
+              "height instead: what a wrong height costs.", ""]
     lines += _table_3d(rows_3d, context)
     lines += ["", "## Retargeting and foot contact (issue 5; `benchmarks/retarget.py`)", "",
               "The clip's ground-truth joints (gt.json, world, Z up) retargeted with "

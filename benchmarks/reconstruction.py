@@ -6,10 +6,11 @@
 
 For each source of 2D ("gt-2d": tracks made from gt.json, confidence 1; "tracked": our
 tracker's tracks), solve with the true focal length of gt.json for the paper's method alone and
-with each addition switched on in turn, then with the focal length estimated instead of given.
+with each addition switched on in turn, then with the focal length estimated instead of given,
+then the full method at the solver's default height (1.75 m) to show what a wrong height costs.
 Every row names the skeleton.json it scored ("skeleton"), so benchmarks/run.py re-scores it with
-core.metrics and ../shared/bench/score.py. The subject's height is the solver's default 1.75 m
-(the bench's mannequins are shorter: that scale error is part of the numbers).
+core.metrics and ../shared/bench/score.py. The subject's height (a user input: an animator types
+the actor's height) is the actor's stature measured from gt.json (actor_stature_m), or --height.
 """
 
 import argparse
@@ -38,10 +39,29 @@ VARIANTS = (
     ("+ P3P seed", dict(PAPER, p3p_seed=True), True),
     ("+ clip bone lengths", dict(PAPER, p3p_seed=True, clip_lengths=True), True),
     ("+ clip-wide depth choice", dict(PAPER, p3p_seed=True, clip_lengths=True,
-                                      clip_depth_choice=True), True),
+                                      clip_depth_choice=True, in_plane_choice=False), True),
+    ("+ in-plane choice", dict(PAPER, p3p_seed=True, clip_lengths=True, clip_depth_choice=True),
+     True),
     ("+ refinement (full)", {}, True),
     ("full, focal estimated", {}, False),
 )
+DEFAULT_HEIGHT_VARIANT = ("full, default height 1.75 m", {}, True)
+DEFAULT_HEIGHT_M = 1.75
+# ankle joint above the floor as a share of the standing height (core.skeleton.REST_POSE_UNIT)
+ANKLE_HEIGHT_SHARE = 0.039
+
+
+def actor_stature_m(case_dir):
+    """The actor's standing height from gt.json's world joints (Z up), metres: the median over
+    frames of the head top's height above the lower ankle, divided by 1 - ANKLE_HEIGHT_SHARE
+    (the ankle joint sits that share of the height above the floor); None without world joints."""
+    with open(os.path.join(case_dir, "gt.json"), encoding="utf-8") as f:
+        joints = json.load(f)["joints"]
+    if not all("xyz_world" in joints[name] for name in ("head_top", "ankle_l", "ankle_r")):
+        return None
+    head, left, right = (np.asarray(joints[name]["xyz_world"], dtype=np.float64)[:, 2]
+                         for name in ("head_top", "ankle_l", "ankle_r"))
+    return float(np.median(head - np.minimum(left, right)) / (1.0 - ANKLE_HEIGHT_SHARE))
 
 
 def _truth(case_dir):
@@ -53,25 +73,31 @@ def _truth(case_dir):
     return xyz, float(gt["camera"]["focal_px"])
 
 
-def run_3d(case_dir, tracks_path, gt_tracks_path, out_dir, *, height_m=1.75, variants=VARIANTS):
+def run_3d(case_dir, tracks_path, gt_tracks_path, out_dir, *, height_m=None, variants=VARIANTS):
     """Rows {"variant", "source", "mpjpe_mm", "pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm",
-    "bone_spread_mm", "solve_seconds", "focal_px", "skeleton"} for one case; [] without 3D truth."""
+    "bone_spread_mm", "solve_seconds", "focal_px", "height_m", "skeleton"} for one case; []
+    without 3D truth. height_m None: actor_stature_m (else 1.75 m); every variant is solved at
+    that height, then DEFAULT_HEIGHT_VARIANT at 1.75 m."""
     truth, focal_px = _truth(case_dir)
     if truth is None:
         return []
+    if height_m is None:
+        height_m = actor_stature_m(case_dir) or DEFAULT_HEIGHT_M
+    runs = [(variant, height_m) for variant in variants]
+    runs.append((DEFAULT_HEIGHT_VARIANT, DEFAULT_HEIGHT_M))
     rows = []
     sources = [("gt-2d", gt_tracks_path), ("tracked", tracks_path)]
     for source, path in sources:
         if not path or not os.path.exists(path):
             continue
         tracks = read_tracks(path)
-        for name, options, focal_given in variants:
+        for (name, options, focal_given), height in runs:
             camera = CameraSpec(focal_px=focal_px) if focal_given else None
             slug = "".join(c for c in name.strip("+ ").replace(" ", "-") if c not in ",()")
             skeleton_path = os.path.join(out_dir, f"{source}.{slug}.skeleton.json")
             start = time.perf_counter()
             try:
-                skeleton = solve(tracks, camera=camera, height_m=height_m,
+                skeleton = solve(tracks, camera=camera, height_m=height,
                                  options=SolveOptions(**options))
             except VidmocapError as err:
                 rows.append({"variant": name, "source": source, "error": str(err)})
@@ -83,6 +109,7 @@ def run_3d(case_dir, tracks_path, gt_tracks_path, out_dir, *, height_m=1.75, var
                          **{k: round(v, 2) for k, v in scores.items()},
                          "solve_seconds": round(seconds, 2),
                          "focal_px": round(float(skeleton.focal_px), 1),
+                         "height_m": round(height, 3),
                          "skeleton": skeleton_path})
     return rows
 
@@ -94,7 +121,8 @@ def main(argv=None):
     parser.add_argument("--gt-tracks", required=True, help="tracks.json made from gt.json")
     parser.add_argument("--tracks", help="our tracker's tracks.json")
     parser.add_argument("--out-dir", required=True)
-    parser.add_argument("--height", type=float, default=1.75)
+    parser.add_argument("--height", type=float, default=None,
+                        help="subject's height, m (default: the actor's stature from gt.json)")
     args = parser.parse_args(argv)
     os.makedirs(args.out_dir, exist_ok=True)
     for row in run_3d(args.case_dir, args.tracks, args.gt_tracks, args.out_dir,

@@ -1,0 +1,140 @@
+"""Which step of the 3D reconstruction loses the most: the full method with parts of the truth.
+
+    python benchmarks/oracles_3d.py [--clips walk,run-side,wave,cmu-walk]
+
+For each bench clip with 3D truth, from tracks made from gt.json, with the true focal length and
+the actor's stature (benchmarks.reconstruction.actor_stature_m), the full method's steps
+(core.reconstruct: bone lengths, key triangle, centre to fringe, refinement) run with one or
+more of them replaced by the truth:
+- lengths: every bone and the shoulder width at its median true length (left = right, the
+  longer), instead of the clip's estimate;
+- key: the true shoulders and chest on every frame, instead of choose_key_triangles;
+- choice: in every group of core.reconstruct.JOINT_GROUPS (or only those named after
+  "choice:"), on every frame the candidate (near / far / in-plane per joint) closest to the
+  truth relative to the group's anchor, instead of the Viterbi path.
+Prints mpjpe / pa_mpjpe (mm) before and after the refinement, one line per combination.
+"""
+
+import argparse
+import os
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if REPO not in sys.path:
+    sys.path.insert(0, REPO)
+
+import numpy as np  # noqa: E402
+from scipy.ndimage import gaussian_filter1d  # noqa: E402
+
+from benchmarks.cases import load_case, tracks_from_ground_truth  # noqa: E402
+from benchmarks.reconstruction import actor_stature_m  # noqa: E402
+from core import depth_choice  # noqa: E402
+from core.camera import CameraSpec, pixel_rays  # noqa: E402
+from core.key_triangle import KEY_INDEX, body_axes, choose_key_triangles  # noqa: E402
+from core.metrics import score_3d  # noqa: E402
+from core.reconstruct import (AXES_SIGMA_FRAMES, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
+                              JOINT_GROUPS, SolveOptions, _group_unary, clip_bone_lengths,
+                              symmetric, table_lengths, track_noise_px)
+from core.refine import refine_clip  # noqa: E402
+from core.skeleton import BONES, JOINT_INDEX, KEY_TRIANGLE  # noqa: E402
+
+CLIPS = os.path.join(os.path.dirname(REPO), "shared", "bench", "clips")
+COMBINATIONS = ((), ("lengths",), ("key",), ("choice",), ("lengths", "key"),
+                ("lengths", "choice"), ("key", "choice"), ("lengths", "key", "choice"),
+                ("choice:torso",), ("choice:head",), ("choice:arm_l,arm_r",),
+                ("choice:leg_l,leg_r",))
+
+
+def true_lengths(truth):
+    """{bone or "shoulder_width": m}: median over frames of the true joints' (F, 16, 3) spacing."""
+    def spacing(a, b):
+        return float(np.median(np.linalg.norm(truth[:, JOINT_INDEX[a]] - truth[:, JOINT_INDEX[b]],
+                                              axis=1)))
+    lengths = symmetric({name: spacing(head, tail) for name, head, tail in BONES})
+    lengths["shoulder_width"] = spacing("shoulder_l", "shoulder_r")
+    return lengths
+
+
+def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, truth, oracle):
+    """core.reconstruct._joints_from_key with the groups in ``oracle`` taking the candidate
+    closest to the truth: (F, 16, 3) m."""
+    frames = len(xy)
+    xyz = np.empty((frames, 16, 3))
+    xyz[:, KEY_INDEX] = key
+    known = {name: key[:, k] for k, name in enumerate(KEY_TRIANGLE)}
+    left, up = body_axes(key, smooth_frames=AXES_SIGMA_FRAMES)
+    rays = pixel_rays(xy, focal_px, principal_point)
+    for name, chain in JOINT_GROUPS:
+        states, shortfall = depth_choice.group_states(
+            {joint: rays[:, JOINT_INDEX[joint]] for joint, _p in chain}, known, chain,
+            {joint: lengths[BONE_BETWEEN[frozenset((joint, parent))]] for joint, parent in chain},
+            in_plane=True)
+        anchor = known[chain[0][1]]
+        if name in oracle:
+            true_rel = np.stack([truth[:, JOINT_INDEX[joint]] - truth[:, JOINT_INDEX[chain[0][1]]]
+                                 for joint, _p in chain], axis=1)
+            path = (((states - anchor[:, None, None]) - true_rel[:, None]) ** 2).sum(
+                axis=(2, 3)).argmin(axis=1)
+        else:
+            weight = confidence[:, [JOINT_INDEX[j] for j, _p in chain]].mean(axis=1)
+            unary = weight[:, None] * (_group_unary(name, states, known, left, up)
+                                       + shortfall / IN_PLANE_SHORTFALL ** 2)
+            path, _cost = depth_choice.viterbi_second_order(
+                states, unary, accel_sigma_m=SolveOptions().accel_sigma_m, origin=anchor)
+        chosen = states[np.arange(frames), path]
+        for k, (joint, _parent) in enumerate(chain):
+            known[joint] = xyz[:, JOINT_INDEX[joint]] = chosen[:, k]
+    return xyz
+
+
+def solve_with_truth(case, parts):
+    """((mpjpe, pa_mpjpe) before refinement, the same after) in mm for one case."""
+    tracks = tracks_from_ground_truth(case)
+    truth, height = case.true_xyz, actor_stature_m(case.folder)
+    options = SolveOptions()
+    focal_px = CameraSpec(focal_px=case.camera["focal_px"]).focal_in_pixels(tracks.image_size)
+    principal_point = CameraSpec().principal_point_px(tracks.image_size)
+    xy, confidence = tracks.xy, tracks.confidence
+    smooth_xy = gaussian_filter1d(xy, options.track_sigma_frames, axis=0, mode="nearest")
+    if "lengths" in parts:
+        lengths = true_lengths(truth)
+    else:
+        lengths = clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point,
+                                    table_lengths(height), height, options=options,
+                                    noise_px=track_noise_px(xy))
+    key = truth[:, KEY_INDEX] if "key" in parts else choose_key_triangles(
+        smooth_xy, confidence, focal_px, principal_point, lengths,
+        frame_numbers=np.arange(1, len(xy) + 1))
+    oracle = set()
+    for part in parts:
+        if part == "choice":
+            oracle.update(name for name, _chain in JOINT_GROUPS)
+        elif part.startswith("choice:"):
+            oracle.update(part.split(":", 1)[1].split(","))
+    xyz = centre_to_fringe(key, smooth_xy, confidence, focal_px, principal_point, lengths, truth,
+                           oracle)
+    before = score_3d(xyz, truth)
+    xyz, _lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
+                                height_m=height, max_evaluations=options.refine_max_evaluations)
+    after = score_3d(xyz, truth)
+    return ((before["mpjpe_mm"], before["pa_mpjpe_mm"]), (after["mpjpe_mm"], after["pa_mpjpe_mm"]))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="benchmarks/oracles_3d.py",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--clips", default="walk,run-side,wave,cmu-walk")
+    parser.add_argument("--clips-folder", default=CLIPS)
+    args = parser.parse_args(argv)
+    cases = [load_case(os.path.join(args.clips_folder, name)) for name in args.clips.split(",")]
+    print("truth given | " + " | ".join(f"{c.name}: before -> after refinement" for c in cases))
+    for parts in COMBINATIONS:
+        cells = []
+        for case in cases:
+            (m0, p0), (m1, p1) = solve_with_truth(case, parts)
+            cells.append(f"{m0:.0f}/{p0:.0f} -> {m1:.1f}/{p1:.1f}")
+        print(f"{' + '.join(parts) or 'none'} | " + " | ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()
