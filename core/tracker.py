@@ -8,7 +8,10 @@ Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
    of figure 4 around the prediction, anchored at the tracked parent joint; the cost is
    D = 1/S plus mild priors (distance to the prediction, change of length, length limits);
 3. the colour model adapts by linear weighting while the match is reliable; the first-frame
-   template is kept beside the adapted one against drift.
+   template is kept beside the adapted one against drift;
+4. beyond the paper, optical flow (``track_flow.py``) carries each part's previous tip offset
+   to the current frame, and the block match is moved ``flow_share`` of the way towards it
+   before the parts below are searched (against the block sliding on weak texture).
 Reliability is the similarity S relative to the part's typical S (``confidence`` in [0, 1]);
 runs of unreliable frames between reliable ones are linearly interpolated (section 3.2).
 
@@ -34,6 +37,7 @@ from .morph_block import (BlockModel, BlockShape, sample_block, search_anchored_
                           search_free_block, search_middle_joint)
 from .skeleton import JOINT_INDEX, JOINTS
 from .track_colour import ForegroundModel, body_mask
+from .track_flow import BodyFlow
 from .track_plan import PARTS, anatomical_length
 
 HEAD_TOP = JOINT_INDEX["head_top"]
@@ -69,7 +73,11 @@ class TrackerOptions:
     max_gap: longest run of unreliable frames that is interpolated (section 3.2);
     interpolate: whether ``result()`` interpolates those runs at all;
     refine_middle_joints: re-find each elbow and knee with its upper and lower blocks together
-        once the wrist / ankle below it is found.
+        once the wrist / ankle below it is found;
+    flow_share: how far (0..1) each anchored part's matched tip is moved towards its
+        optical-flow measurement, the previous tip offset carried by the flow of the block
+        (``track_flow.BodyFlow``) and added to the tracked anchor; 0 switches the flow off;
+    flow_scale: the optical flow runs on grey frames downscaled by this factor.
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5
@@ -93,6 +101,8 @@ class TrackerOptions:
     max_gap: int = 6
     interpolate: bool = True
     refine_middle_joints: bool = False
+    flow_share: float = 0.5
+    flow_scale: float = 0.5
 
 
 def _unit(theta):
@@ -116,6 +126,12 @@ def _to_trunk(point, frame):
 def _from_trunk(local, frame):
     origin, u, v, length = frame
     return origin + length * (local[0] * u + local[1] * v)
+
+
+def _box(work, offset):
+    """(x0, y0, x1, y1) frame pixels of a working crop (h, w, C) whose corner is at offset."""
+    h, w = work.shape[:2]
+    return offset[0], offset[1], offset[0] + w, offset[1] + h
 
 
 def _pixels_per_height(xy):
@@ -166,6 +182,11 @@ class TrackingRun:
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
         self.source = source
         self.options = options or TrackerOptions()
+        if not 0.0 <= self.options.flow_share <= 1.0:
+            raise VidmocapError(f"flow_share {self.options.flow_share}: expected 0 to 1")
+        if not 0.0 < self.options.flow_scale <= 1.0:
+            raise VidmocapError(f"flow_scale {self.options.flow_scale}: expected above 0, "
+                                "at most 1")
         self.first, self.last = source.frame_range(markers.frame if first is None else first, last)
         if markers.frame != self.first:
             raise VidmocapError(f"markers are on frame {markers.frame}, but tracking starts on "
@@ -215,6 +236,10 @@ class TrackingRun:
         if o.foreground_weight > 0:
             self.foreground = self._foreground_model(image, xy)
         work, offset = self._working_image(image, xy)
+        self.flow = None
+        if o.flow_share > 0:
+            self.flow = BodyFlow(scale=o.flow_scale)
+            self.flow.advance(image, _box(work, offset))
         self.trunk_length0 = max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 1.0)
         self.chest_local = _to_trunk(xy[CHEST], _trunk_frame(xy[NECK], xy[PELVIS]))
         self.parts = []
@@ -316,10 +341,11 @@ class TrackingRun:
             d, length = state.prev_length * _unit(state.prev_theta), state.prev_length
         return anchor + d * (np.clip(length, lo * 1.05, hi * 0.95) / length)
 
-    def _measure(self, work, offset, predictions, scale, fixed):
+    def _measure(self, work, offset, predictions, scale, fixed, flow_offsets=None):
         """Track one frame top to bottom; no state changes. Returns positions (16, 2) in frame
         pixels, D (16,) of each part's match at its tip joint (nan for the placed head_top and
-        chest), and each part's block geometry {tip: (theta, m, n)}."""
+        chest), and each part's block geometry {tip: (theta, m, n)}. flow_offsets: None, or
+        {tip: (2,) pixels} the flow-measured tip offsets from the anchors (``_flow_offsets``)."""
         o = self.options
         pos = np.full((len(JOINTS), 2), np.nan)
         dvals = np.full(len(JOINTS), np.nan)
@@ -368,6 +394,10 @@ class TrackingRun:
                 prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
             dvals[state.tip] = (result.cost - prior_cost if np.isfinite(result.cost)
                                 else np.inf)
+            if flow_offsets is not None and state.anchor != HEAD_TOP:
+                # the second measurement of the tip: its flow-carried offset from the anchor
+                by_flow = pos[state.anchor] + flow_offsets[state.tip]
+                pos[state.tip] += self.options.flow_share * (by_flow - pos[state.tip])
             pos[state.tip] = np.clip(pos[state.tip], -0.5, self._limit)
             pos[HEAD_TOP] = np.clip(pos[HEAD_TOP], -0.5, self._limit)
             if state.tip in fixed:
@@ -412,6 +442,22 @@ class TrackingRun:
             blocks[tip] = (float(np.arctan2(delta[1], delta[0])),
                            max(float(np.hypot(*delta)), 1e-3), width)
 
+    def _flow_offsets(self, image, work, offset, prev, scale):
+        """Each anchored part's tip offset from its anchor on the previous frame (prev: (16, 2)
+        pixels), carried to this frame by the optical flow of the part's block: {tip: (2,)
+        pixels}; None when the flow is off or has no field for this frame."""
+        if self.flow is None or not self.flow.advance(image, _box(work, offset)):
+            return None
+        parts = [state for state in self.parts if state.anchor != HEAD_TOP]
+        anchors = np.array([prev[state.anchor] for state in parts])
+        tips = np.array([prev[state.tip] for state in parts])
+        widths = [state.prev_length * state.part.width_ratio if state.part.width_follows_length
+                  else state.width_px * scale for state in parts]
+        d_anchors, d_tips = self.flow.segment_motion(anchors, tips, widths)
+        carried = (tips + d_tips) - (anchors + d_anchors)
+        offsets = {state.tip: carried[i] for i, state in enumerate(parts)}
+        return offsets
+
     def _predictions(self):
         preds = []
         for state in self.parts:
@@ -426,11 +472,13 @@ class TrackingRun:
         prev_trunk = _trunk_frame(prev[NECK], prev[PELVIS])
         self._local_prev = {j: _to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
         predictions = self._predictions()
-        pos, dvals, blocks = self._measure(work, offset, predictions, scale, {})
+        flow_offsets = self._flow_offsets(image, work, offset, prev, scale)
+        pos, dvals, blocks = self._measure(work, offset, predictions, scale, {}, flow_offsets)
         keyed = np.zeros(len(JOINTS), bool)
         fixed = self.keyframes.get(number)
         if fixed:
-            corrected, _d, blocks = self._measure(work, offset, predictions, scale, fixed)
+            corrected, _d, blocks = self._measure(work, offset, predictions, scale, fixed,
+                                                  flow_offsets)
             self._spread_residual(corrected - pos)
             pos = corrected
             keyed[list(fixed)] = True
