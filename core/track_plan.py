@@ -37,9 +37,12 @@ class Part:
     min_length: float = 0.3       # length limits as fractions of the anatomical length
     max_length: float = 1.3
     length_prior: float = 1.0     # multiplies the tracker's length priors for this part
+    min_fold_deg: float = 0.0     # smallest angle at the anchor between this block and its
+    #                               parent block (0: any); below it the match is penalised
 
 
 TRUNK_WIDTH_RATIO = 0.7
+KNEE_MIN_FOLD_DEG = 40.0
 
 PARTS = (
     Part("neck", "head_top", BLOCK_WIDTH_RATIO["head"], 0.15, width_follows_length=True,
@@ -59,9 +62,9 @@ PARTS = (
     Part("elbow_r", "shoulder_r", BLOCK_WIDTH_RATIO["upper_arm_r"], 0.0),
     Part("wrist_r", "elbow_r", BLOCK_WIDTH_RATIO["forearm_r"], 0.3),
     Part("knee_l", "hip_l", BLOCK_WIDTH_RATIO["thigh_l"], 0.0),
-    Part("ankle_l", "knee_l", BLOCK_WIDTH_RATIO["shin_l"], 0.2),
+    Part("ankle_l", "knee_l", BLOCK_WIDTH_RATIO["shin_l"], 0.2, min_fold_deg=KNEE_MIN_FOLD_DEG),
     Part("knee_r", "hip_r", BLOCK_WIDTH_RATIO["thigh_r"], 0.0),
-    Part("ankle_r", "knee_r", BLOCK_WIDTH_RATIO["shin_r"], 0.2),
+    Part("ankle_r", "knee_r", BLOCK_WIDTH_RATIO["shin_r"], 0.2, min_fold_deg=KNEE_MIN_FOLD_DEG),
 )
 
 
