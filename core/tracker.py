@@ -30,7 +30,7 @@ import numpy as np
 from .errors import VidmocapError
 from .formats import Tracks
 from .kalman import ConstantAccelerationKalman
-from .limb_identity import OPPOSITE_BLOCKS, exclusion_overlap, fold_hinge
+from .limb_fold import fold_hinge
 from .morph_block import (BlockModel, BlockShape, sample_block, search_anchored_block,
                           search_free_block, search_middle_joint)
 from .skeleton import JOINT_INDEX, JOINTS
@@ -70,7 +70,10 @@ class TrackerOptions:
     max_gap: longest run of unreliable frames that is interpolated (section 3.2);
     interpolate: whether ``result()`` interpolates those runs at all;
     refine_middle_joints: re-find each elbow and knee with its upper and lower blocks together
-        once the wrist / ankle below it is found.
+        once the wrist / ankle below it is found;
+    fold_weight: prior cost (x typical D) of a block folded flat onto its parent block, for
+        parts with a fold limit (``track_plan.Part.min_fold_deg``: the shins), squared hinge
+        below the limit (``limb_fold.fold_hinge``); 0 switches it off.
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5
@@ -94,8 +97,7 @@ class TrackerOptions:
     max_gap: int = 6
     interpolate: bool = True
     refine_middle_joints: bool = False
-    fold_weight: float = 0.0
-    exclusion_weight: float = 0.0
+    fold_weight: float = 2.0
 
 
 def _unit(theta):
@@ -222,7 +224,6 @@ class TrackingRun:
         self.chest_local = _to_trunk(xy[CHEST], _trunk_frame(xy[NECK], xy[PELVIS]))
         self.parts = []
         self._parent_anchor = {JOINT_INDEX[p.tip]: JOINT_INDEX[p.anchor] for p in PARTS}
-        self._width_of = {}
         for part in PARTS:
             anchor, tip = JOINT_INDEX[part.anchor], JOINT_INDEX[part.tip]
             marked = float(np.hypot(*(xy[tip] - xy[anchor])))
@@ -241,7 +242,6 @@ class TrackingRun:
             state = _PartState(part, length, width, model, kalman)
             state.prev_length, state.prev_theta = max(marked, 1.0), theta
             state.marked_length = max(marked, 1.0)
-            self._width_of[state.tip] = width
             self.parts.append(state)
         keyed = np.zeros(len(JOINTS), bool)
         keyed[list(self.keyframes.get(self.first, {}))] = True
@@ -287,9 +287,9 @@ class TrackingRun:
 
     # -- one frame ---------------------------------------------------------------------------
 
-    def _prior(self, state, pred, length_scale, typical, identity=None):
+    def _prior(self, state, pred, length_scale, typical, fold=None):
         """Extra cost of candidates: distance to the prediction, change of length, limits, and
-        ``identity(points (K, 2)) -> (K,)`` (``_identity_cost``: folding, the opposite limb)."""
+        ``fold(points (K, 2)) -> (K,)`` (``_fold_cost``: folding onto the parent block)."""
         o = self.options
         part = state.part
         lo = part.min_length * state.length_px * length_scale
@@ -309,37 +309,22 @@ class TrackingRun:
             out = (c_pred * (d[:, 0] ** 2 + d[:, 1] ** 2) + c_len * (lengths - prev_length) ** 2
                    + c_ref * np.log(np.maximum(lengths, 1e-3) / reference) ** 2)
             out[(lengths < lo) | (lengths > hi)] = np.inf
-            if identity is not None:
-                out += typical * identity(points)
+            if fold is not None:
+                out += typical * fold(points)
             return out
         return cost
 
-    def _identity_cost(self, state, anchor, tip_pred, pos, offset, scale):
+    def _fold_cost(self, state, anchor, pos, offset):
         """Cost (x the part's typical D) of candidate tips (K, 2), crop pixels, that fold the
-        block onto its parent block or lay it on the opposite limb (``limb_identity``); None
-        when neither applies. anchor: (2,) crop pixels; pos: (16, 2) this frame's joints so
-        far (nan where not yet tracked: the previous frame's joints stand in)."""
-        o = self.options
-        terms = []
+        block onto its parent block (``limb_fold.fold_hinge``, squared); None when the
+        part has no fold limit. anchor: (2,) crop pixels; pos: (16, 2) this frame's joints."""
+        weight = self.options.fold_weight
         part = state.part
-        if o.fold_weight > 0 and part.min_fold_deg > 0 and state.anchor in self._parent_anchor:
-            parent = pos[self._parent_anchor[state.anchor]] - offset
-            cos_limit = np.cos(np.radians(part.min_fold_deg))
-            terms.append(lambda p: o.fold_weight * fold_hinge(p, anchor, parent, cos_limit) ** 2)
-        if o.exclusion_weight > 0 and state.tip in OPPOSITE_BLOCKS:
-            known = np.where(np.isnan(pos), self.xy[-1], pos) - offset
-            pairs = OPPOSITE_BLOCKS[state.tip]
-            segments = np.array([(known[a], known[b]) for a, b in pairs])
-            widths = np.array([self._width_of[b] for _a, b in pairs]) * scale
-            width = state.width_px * scale
-            weight = o.exclusion_weight * (1.0 - exclusion_overlap(
-                anchor, tip_pred[None], width, segments, widths)[0])
-            if weight > 0:
-                terms.append(lambda p: weight
-                             * exclusion_overlap(anchor, p, width, segments, widths))
-        if not terms:
+        if weight <= 0 or part.min_fold_deg <= 0 or state.anchor not in self._parent_anchor:
             return None
-        return lambda p: sum(term(p) for term in terms)
+        parent = pos[self._parent_anchor[state.anchor]] - offset
+        cos_limit = np.cos(np.radians(part.min_fold_deg))
+        return lambda points: weight * fold_hinge(points, anchor, parent, cos_limit) ** 2
 
     def _clamp_length(self, state, anchor, tip, scale):
         """Move a predicted tip into the part's length limits (a runaway prediction otherwise
@@ -393,9 +378,8 @@ class TrackingRun:
                     tip_pred = _from_trunk(self._local_prev[state.tip],
                                            _trunk_frame(pos[NECK], pos[PELVIS]))
                 tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
-                identity = self._identity_cost(state, anchor - offset, tip_pred - offset, pos,
-                                               offset, scale)
-                prior = self._prior(state, tip_pred - offset, scale, typical, identity)
+                fold = self._fold_cost(state, anchor - offset, pos, offset)
+                prior = self._prior(state, tip_pred - offset, scale, typical, fold)
                 result = search_anchored_block(
                     work, state.model, anchor=anchor - offset, tip=tip_pred - offset,
                     width=width, width_per_length=ratio if width is None else None, step=step,
