@@ -1,4 +1,5 @@
-"""Tracker tests on a seeded synthetic figure: tracking, occlusion gaps, keyframes, the API."""
+"""Tracker tests on a seeded synthetic figure: tracking, occlusion gaps, keyframes, the API,
+the knee fold limit."""
 
 import cv2
 import numpy as np
@@ -6,7 +7,9 @@ import pytest
 
 from core.errors import VidmocapError
 from core.formats import Markers
+from core.limb_fold import fold_hinge
 from core.skeleton import BONES, JOINT_INDEX, JOINTS
+from core.track_plan import PARTS
 from core.tracker import TrackerOptions, TrackingRun, interpolate_unreliable, track_clip
 
 SIZE = (320, 260)
@@ -186,3 +189,40 @@ def test_foreground_model_separates_body_from_background(rng):
     p = ForegroundModel(image, inner, outer).probability(image)
     assert p[25:35, 35:45].min() > 0.9
     assert p[:10].max() < 0.1
+
+
+def test_fold_hinge_by_hand():
+    anchor, parent = np.zeros(2), np.array([0.0, -10.0])      # the thigh points up from the knee
+    limit = np.cos(np.radians(40.0))
+    at_20 = 10.0 * np.array([np.sin(np.radians(20.0)), -np.cos(np.radians(20.0))])
+    points = np.array([[0.0, 10.0], [10.0, 0.0], [0.0, -5.0], at_20,
+                       10.0 * np.array([np.sin(np.radians(40.0)), -np.cos(np.radians(40.0))])])
+    out = fold_hinge(points, anchor, parent, limit)
+    # straight (180 deg) and 90 deg: no cost; folded flat (0 deg): 1; 20 deg: on the cosine
+    np.testing.assert_allclose(out, [0.0, 0.0, 1.0, (np.cos(np.radians(20.0)) - limit)
+                                     / (1.0 - limit), 0.0], atol=1e-12)
+
+
+def test_fold_limit_applies_to_the_shins_only():
+    limited = sorted(part.tip for part in PARTS if part.min_fold_deg > 0)
+    assert limited == ["ankle_l", "ankle_r"]
+
+
+def test_shin_search_pays_for_folding_onto_the_thigh(rng):
+    """The shin's fold cost (x the part's typical D in the prior): nothing for a straight or a
+    right-angled knee, fold_weight for a shin folded flat onto its thigh; the forearm has no
+    fold limit."""
+    run = TrackingRun(SyntheticSource(rng, count=2), markers_for(), options=TrackerOptions())
+    steps = run.steps()
+    next(steps)
+    xy = run.xy[0]
+    by_tip = {state.tip: state for state in run.parts}
+    knee, hip = xy[JOINT_INDEX["knee_l"]], xy[JOINT_INDEX["hip_l"]]
+    shin = by_tip[JOINT_INDEX["ankle_l"]]
+    fold = run._fold_cost(shin, knee, xy, np.zeros(2))
+    thigh = hip - knee
+    side = np.array([-thigh[1], thigh[0]])
+    out = fold(np.array([knee - thigh, knee + side, knee + 0.5 * thigh]))
+    np.testing.assert_allclose(out, [0.0, 0.0, TrackerOptions().fold_weight], atol=1e-12)
+    assert run._fold_cost(by_tip[JOINT_INDEX["wrist_l"]], xy[JOINT_INDEX["elbow_l"]], xy,
+                          np.zeros(2)) is None
