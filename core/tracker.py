@@ -33,6 +33,7 @@ import numpy as np
 from .errors import VidmocapError
 from .formats import Tracks
 from .kalman import ConstantAccelerationKalman
+from .limb_fold import fold_hinge
 from .morph_block import (BlockModel, BlockShape, sample_block, search_anchored_block,
                           search_free_block, search_middle_joint)
 from .skeleton import JOINT_INDEX, JOINTS
@@ -77,7 +78,10 @@ class TrackerOptions:
     flow_share: how far (0..1) each anchored part's matched tip is moved towards its
         optical-flow measurement, the previous tip offset carried by the flow of the block
         (``track_flow.BodyFlow``) and added to the tracked anchor; 0 switches the flow off;
-    flow_scale: the optical flow runs on grey frames downscaled by this factor.
+    flow_scale: the optical flow runs on grey frames downscaled by this factor;
+    fold_weight: prior cost (x typical D) of a block folded flat onto its parent block, for
+        parts with a fold limit (``track_plan.Part.min_fold_deg``: the shins), squared hinge
+        below the limit (``limb_fold.fold_hinge``); 0 switches it off.
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5
@@ -103,6 +107,7 @@ class TrackerOptions:
     refine_middle_joints: bool = False
     flow_share: float = 0.5
     flow_scale: float = 0.5
+    fold_weight: float = 2.0
 
 
 def _unit(theta):
@@ -243,6 +248,7 @@ class TrackingRun:
         self.trunk_length0 = max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 1.0)
         self.chest_local = _to_trunk(xy[CHEST], _trunk_frame(xy[NECK], xy[PELVIS]))
         self.parts = []
+        self._parent_anchor = {JOINT_INDEX[p.tip]: JOINT_INDEX[p.anchor] for p in PARTS}
         for part in PARTS:
             anchor, tip = JOINT_INDEX[part.anchor], JOINT_INDEX[part.tip]
             marked = float(np.hypot(*(xy[tip] - xy[anchor])))
@@ -306,8 +312,9 @@ class TrackingRun:
 
     # -- one frame ---------------------------------------------------------------------------
 
-    def _prior(self, state, pred, length_scale, typical):
-        """Extra cost of candidates: distance to the prediction, change of length, limits."""
+    def _prior(self, state, pred, length_scale, typical, fold=None):
+        """Extra cost of candidates: distance to the prediction, change of length, limits, and
+        ``fold(points (K, 2)) -> (K,)`` (``_fold_cost``: folding onto the parent block)."""
         o = self.options
         part = state.part
         lo = part.min_length * state.length_px * length_scale
@@ -327,8 +334,22 @@ class TrackingRun:
             out = (c_pred * (d[:, 0] ** 2 + d[:, 1] ** 2) + c_len * (lengths - prev_length) ** 2
                    + c_ref * np.log(np.maximum(lengths, 1e-3) / reference) ** 2)
             out[(lengths < lo) | (lengths > hi)] = np.inf
+            if fold is not None:
+                out += typical * fold(points)
             return out
         return cost
+
+    def _fold_cost(self, state, anchor, pos, offset):
+        """Cost (x the part's typical D) of candidate tips (K, 2), crop pixels, that fold the
+        block onto its parent block (``limb_fold.fold_hinge``, squared); None when the
+        part has no fold limit. anchor: (2,) crop pixels; pos: (16, 2) this frame's joints."""
+        weight = self.options.fold_weight
+        part = state.part
+        if weight <= 0 or part.min_fold_deg <= 0 or state.anchor not in self._parent_anchor:
+            return None
+        parent = pos[self._parent_anchor[state.anchor]] - offset
+        cos_limit = np.cos(np.radians(part.min_fold_deg))
+        return lambda points: weight * fold_hinge(points, anchor, parent, cos_limit) ** 2
 
     def _clamp_length(self, state, anchor, tip, scale):
         """Move a predicted tip into the part's length limits (a runaway prediction otherwise
@@ -383,7 +404,8 @@ class TrackingRun:
                     tip_pred = _from_trunk(self._local_prev[state.tip],
                                            _trunk_frame(pos[NECK], pos[PELVIS]))
                 tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
-                prior = self._prior(state, tip_pred - offset, scale, typical)
+                fold = self._fold_cost(state, anchor - offset, pos, offset)
+                prior = self._prior(state, tip_pred - offset, scale, typical, fold)
                 result = search_anchored_block(
                     work, state.model, anchor=anchor - offset, tip=tip_pred - offset,
                     width=width, width_per_length=ratio if width is None else None, step=step,

@@ -117,6 +117,8 @@ def installed(tmp_path_factory):
     assert build.returncode == 0, build.stdout + build.stderr
     zips = sorted(dist.glob("vidmocap-*-linux_x64.zip"))
     assert len(zips) == 1, build.stdout
+    # a run stopped before its teardown leaves the extension installed: start from none
+    blender("--command", "extension", "remove", "user_default.vidmocap")
     code, out = blender("--command", "extension", "install-file", "-r", "user_default",
                         "--enable", str(zips[0]))
     assert code == 0 and "Installed" in out, out
