@@ -54,7 +54,9 @@ MIN_DEPTH_M = 0.1
 # Depth-choice costs (core.depth_choice): joint-limit weight per unit of sine beyond a slack;
 # elbows and knees may bend backwards by asin(slack) for free; the hip may extend (the thigh
 # behind the body's plane) by asin(HIP_EXTENSION_SLACK); a limb segment may reach across the
-# midline by asin(*_CROSSING); the neck and head lean forwards (tan of the angle off up).
+# midline by asin(*_CROSSING); the leg (hip to ankle) may swing outwards by asin(LEG_ABDUCTION),
+# about the hip's range of abduction (45 degrees); the neck and head lean forwards (tan of the
+# angle off up).
 LIMIT_WEIGHT = 30.0
 ELBOW_SLACK = 0.05
 KNEE_SLACK = 0.05
@@ -62,6 +64,7 @@ HIP_EXTENSION_SLACK = 0.45
 ARM_CROSSING = 0.5
 FOREARM_CROSSING = 0.6
 LEG_CROSSING = 0.3
+LEG_ABDUCTION = 0.7
 NECK_LEAN = 0.18
 # the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
 IN_PLANE_SHORTFALL = 0.03
@@ -89,6 +92,8 @@ class SolveOptions:
     refine: the least-squares refinement over the clip; refine_lengths: let it adjust the bone
     lengths (the standing height stays fixed); length_quantile: share of frames a bone's
     projection bound must cover; accel_sigma_m: the depth choice's acceleration scale (m/frame^2);
+    leg_abduction_limit: the depth choice's cost for a leg (hip to ankle) swung outwards by more
+    than asin(LEG_ABDUCTION) (else only the limits towards the midline);
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
     track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate
@@ -102,6 +107,7 @@ class SolveOptions:
     refine_lengths: bool = True
     length_quantile: float = 0.95
     accel_sigma_m: float = 0.03
+    leg_abduction_limit: bool = True
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
@@ -143,8 +149,9 @@ def symmetric(lengths):
     return out
 
 
-def _group_unary(name, states, known, left, up):
-    """Per-frame cost of each state of a group (F, S): body shape and joint limits."""
+def _group_unary(name, states, known, left, up, *, leg_abduction=True):
+    """Per-frame cost of each state of a group (F, S): body shape and joint limits
+    (``leg_abduction``: with the legs' abduction limit, SolveOptions.leg_abduction_limit)."""
     if name == "torso":
         pelvis, hip_l, hip_r = states[:, :, 0], states[:, :, 1], states[:, :, 2]
         spine = known["chest"][:, None] - pelvis
@@ -186,6 +193,12 @@ def _group_unary(name, states, known, left, up):
                 np.linalg.norm(thigh, axis=1), 1e-12)
             cost[:, s] += LIMIT_WEIGHT * np.maximum(-ahead - HIP_EXTENSION_SLACK, 0.0)
             segments = ((root, middle, LEG_CROSSING), (middle, end, LEG_CROSSING))
+            if leg_abduction:
+                # the foot does not swing far out to the side (abduction limit)
+                leg = end - root
+                lateral = np.einsum("fi,fi->f", leg, outwards) / np.maximum(
+                    np.linalg.norm(leg, axis=1), 1e-12)
+                cost[:, s] += LIMIT_WEIGHT * np.maximum(lateral - LEG_ABDUCTION, 0.0)
         # the limb does not reach far across the body's midline (adduction limit)
         for a, b, crossing in segments:
             lateral = np.einsum("fi,fi->f", b - a, outwards) / np.maximum(
@@ -244,8 +257,10 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
         anchor = known[chain[0][1]]
         if options.clip_depth_choice:
             weight = confidence[:, [JOINT_INDEX[j] for j, _p in chain]].mean(axis=1)
-            unary = weight[:, None] * (_group_unary(name, states, known, left, up)
-                                       + shortfall / IN_PLANE_SHORTFALL ** 2)
+            unary = weight[:, None] * (
+                _group_unary(name, states, known, left, up,
+                             leg_abduction=options.leg_abduction_limit)
+                + shortfall / IN_PLANE_SHORTFALL ** 2)
             path, cost = depth_choice.viterbi_second_order(states, unary,
                                                            accel_sigma_m=options.accel_sigma_m,
                                                            origin=anchor)

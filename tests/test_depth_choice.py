@@ -76,3 +76,43 @@ def test_key_triangle_rise_is_measured_from_any_side(heading_deg, rise_share):
         assert width == pytest.approx(table_width, rel=0.03)
     else:
         assert width / rise == pytest.approx(table_width / table_rise, rel=0.01)
+
+
+def test_leg_abduction_limit_rejects_a_leg_swung_out_to_the_side():
+    """A right knee driven up 75-90 degrees forwards (seeded), seen from the body's front left
+    3 m away: its mirror image on the rays (knee and ankle on their other intersections)
+    swings the leg more than 46 degrees out to the side; the abduction limit adds at least 0.5
+    to the mirror's cost on every frame and nothing to the true leg's, which costs nothing,
+    and the clip-wide choice keeps the truth on every frame."""
+    from core.reconstruct import _group_unary
+
+    rng = np.random.default_rng(20261214)
+    frames = 20
+    left = np.tile(_unit([0.5 ** 0.5, 0.0, -(0.5 ** 0.5)]), (frames, 1))
+    up = np.tile([0.0, -1.0, 0.0], (frames, 1))
+    ahead = np.cross(left, up)  # towards the camera's side: (-0.71, 0, -0.71)
+    pelvis = np.tile([0.0, 0.0, 3.0], (frames, 1))
+    known = {"hip_l": pelvis + 0.1 * left, "hip_r": pelvis - 0.1 * left}
+    lift = np.radians(75.0 + 15.0 * np.sort(rng.random(frames)))[:, None]
+    bend = np.radians(rng.uniform(0.0, 10.0, frames))[:, None]
+    knee = known["hip_r"] + 0.42 * (np.sin(lift) * ahead - np.cos(lift) * up)
+    ankle = knee + 0.40 * (np.sin(lift - bend) * ahead - np.cos(lift - bend) * up)
+    chain = [("knee_r", "hip_r"), ("ankle_r", "knee_r")]
+    states, _shortfall = depth_choice.group_states(
+        {"knee_r": _unit(knee), "ankle_r": _unit(ankle)}, known, chain,
+        {"knee_r": 0.42, "ankle_r": 0.40})
+    error = np.linalg.norm(states - np.stack([knee, ankle], axis=1)[:, None], axis=3).max(axis=2)
+    truth = error.argmin(axis=1)
+    assert error[np.arange(frames), truth].max() < 1e-6
+    mirror = 3 - truth  # both joints on their other intersection
+    leg = states[np.arange(frames), mirror, 1] - known["hip_r"]
+    outwards = np.einsum("fi,fi->f", _unit(leg), -left)
+    assert outwards.min() > 0.72
+
+    with_limit = _group_unary("leg_r", states, known, left, up, leg_abduction=True)
+    without = _group_unary("leg_r", states, known, left, up, leg_abduction=False)
+    assert not with_limit[np.arange(frames), truth].any()
+    assert (with_limit - without)[np.arange(frames), mirror].min() > 0.5
+    path, _cost = depth_choice.viterbi_second_order(states, with_limit, accel_sigma_m=0.03,
+                                                    origin=known["hip_r"])
+    np.testing.assert_array_equal(path, truth)
