@@ -55,8 +55,10 @@ MIN_DEPTH_M = 0.1
 # elbows and knees may bend backwards by asin(slack) for free; the hip may extend (the thigh
 # behind the body's plane) by asin(HIP_EXTENSION_SLACK); a limb segment may reach across the
 # midline by asin(*_CROSSING); the leg (hip to ankle) may swing outwards by asin(LEG_ABDUCTION),
-# about the hip's range of abduction (45 degrees); the neck and head lean forwards (tan of the
-# angle off up).
+# about the hip's range of abduction (45 degrees); the shin leaves the knee's hinge plane (the
+# plane of the thigh and the body's forward, normal to the hip line's part across the thigh) by
+# at most asin(KNEE_HINGE_TWIST), about the hip's range of rotation (30 degrees); the neck and
+# head lean forwards (tan of the angle off up).
 LIMIT_WEIGHT = 30.0
 ELBOW_SLACK = 0.05
 KNEE_SLACK = 0.05
@@ -65,6 +67,7 @@ ARM_CROSSING = 0.5
 FOREARM_CROSSING = 0.6
 LEG_CROSSING = 0.3
 LEG_ABDUCTION = 0.7
+KNEE_HINGE_TWIST = 0.5
 NECK_LEAN = 0.18
 # the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
 IN_PLANE_SHORTFALL = 0.03
@@ -93,7 +96,9 @@ class SolveOptions:
     lengths (the standing height stays fixed); length_quantile: share of frames a bone's
     projection bound must cover; accel_sigma_m: the depth choice's acceleration scale (m/frame^2);
     leg_abduction_limit: the depth choice's cost for a leg (hip to ankle) swung outwards by more
-    than asin(LEG_ABDUCTION) (else only the limits towards the midline);
+    than asin(LEG_ABDUCTION) (else only the limits towards the midline); knee_hinge_limit: the
+    depth choice's cost for a shin out of the knee's hinge plane by more than
+    asin(KNEE_HINGE_TWIST) (hinge_twist);
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
     track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate
@@ -108,6 +113,7 @@ class SolveOptions:
     length_quantile: float = 0.95
     accel_sigma_m: float = 0.03
     leg_abduction_limit: bool = True
+    knee_hinge_limit: bool = True
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
@@ -149,9 +155,10 @@ def symmetric(lengths):
     return out
 
 
-def _group_unary(name, states, known, left, up, *, leg_abduction=True):
+def _group_unary(name, states, known, left, up, *, leg_abduction=True, knee_hinge=True):
     """Per-frame cost of each state of a group (F, S): body shape and joint limits
-    (``leg_abduction``: with the legs' abduction limit, SolveOptions.leg_abduction_limit)."""
+    (``leg_abduction``, ``knee_hinge``: with the legs' abduction and knee-hinge limits,
+    SolveOptions.leg_abduction_limit and knee_hinge_limit)."""
     if name == "torso":
         pelvis, hip_l, hip_r = states[:, :, 0], states[:, :, 1], states[:, :, 2]
         spine = known["chest"][:, None] - pelvis
@@ -199,12 +206,27 @@ def _group_unary(name, states, known, left, up, *, leg_abduction=True):
                 lateral = np.einsum("fi,fi->f", leg, outwards) / np.maximum(
                     np.linalg.norm(leg, axis=1), 1e-12)
                 cost[:, s] += LIMIT_WEIGHT * np.maximum(lateral - LEG_ABDUCTION, 0.0)
+            if knee_hinge:
+                # the shin swings in the knee's hinge plane, give or take the hip's rotation
+                cost[:, s] += LIMIT_WEIGHT * np.maximum(
+                    hinge_twist(thigh, end - middle, hips) - KNEE_HINGE_TWIST, 0.0)
         # the limb does not reach far across the body's midline (adduction limit)
         for a, b, crossing in segments:
             lateral = np.einsum("fi,fi->f", b - a, outwards) / np.maximum(
                 np.linalg.norm(b - a, axis=1), 1e-12)
             cost[:, s] += LIMIT_WEIGHT * np.maximum(-lateral - crossing, 0.0)
     return cost
+
+
+def hinge_twist(first, second, across):
+    """|sine| of the angle between the second segment (F, 3) and the hinge plane of the first
+    (F, 3): the plane containing the first segment normal to the part of ``across`` (F, 3; the
+    hinge's nominal axis) perpendicular to it. (F,), 0 for a segment in the plane."""
+    unit = first / np.maximum(np.linalg.norm(first, axis=1, keepdims=True), 1e-12)
+    axis = across - np.einsum("fi,fi->f", across, unit)[:, None] * unit
+    axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-12)
+    return np.abs(np.einsum("fi,fi->f", second, axis)) / np.maximum(
+        np.linalg.norm(second, axis=1), 1e-12)
 
 
 def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, options,
@@ -259,7 +281,8 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
             weight = confidence[:, [JOINT_INDEX[j] for j, _p in chain]].mean(axis=1)
             unary = weight[:, None] * (
                 _group_unary(name, states, known, left, up,
-                             leg_abduction=options.leg_abduction_limit)
+                             leg_abduction=options.leg_abduction_limit,
+                             knee_hinge=options.knee_hinge_limit)
                 + shortfall / IN_PLANE_SHORTFALL ** 2)
             path, cost = depth_choice.viterbi_second_order(states, unary,
                                                            accel_sigma_m=options.accel_sigma_m,

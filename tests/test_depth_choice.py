@@ -116,3 +116,44 @@ def test_leg_abduction_limit_rejects_a_leg_swung_out_to_the_side():
     path, _cost = depth_choice.viterbi_second_order(states, with_limit, accel_sigma_m=0.03,
                                                     origin=known["hip_r"])
     np.testing.assert_array_equal(path, truth)
+
+
+def test_knee_hinge_limit_rejects_a_shin_twisted_out_of_its_plane():
+    """A left knee bent 70-100 degrees (seeded) under a hanging thigh, seen from the body's
+    front left 3 m away: the ankle's other intersection points the shin out to the side, ~60
+    degrees out of the knee's hinge plane (hinge_twist), though the foot stays within the
+    abduction limit; the knee-hinge limit adds at least 0.5 to that state's cost on every
+    frame and nothing to the true leg's."""
+    from core.reconstruct import _group_unary, hinge_twist
+
+    # hinge_twist: 0 in the plane of the first segment and its forward, sin(angle) out of it
+    first = np.array([[0.0, -1.0, 0.0]] * 2)
+    second = np.array([[1.0, 0.0, 0.0], [np.cos(0.7), 0.0, np.sin(0.7)]])
+    across = np.array([[0.0, 0.2, 1.0]] * 2)
+    np.testing.assert_allclose(hinge_twist(first, second, across), [0.0, np.sin(0.7)])
+
+    rng = np.random.default_rng(20261215)
+    frames = 20
+    left = np.tile(_unit([0.5 ** 0.5, 0.0, -(0.5 ** 0.5)]), (frames, 1))
+    up = np.tile([0.0, -1.0, 0.0], (frames, 1))
+    ahead = np.cross(left, up)
+    pelvis = np.tile([0.0, 0.0, 3.0], (frames, 1))
+    known = {"hip_l": pelvis + 0.1 * left, "hip_r": pelvis - 0.1 * left}
+    bend = np.radians(70.0 + 30.0 * np.sort(rng.random(frames)))[:, None]
+    knee = known["hip_l"] - 0.42 * up
+    ankle = knee + 0.40 * (-np.sin(bend) * ahead - np.cos(bend) * up)
+    chain = [("knee_l", "hip_l"), ("ankle_l", "knee_l")]
+    states, _shortfall = depth_choice.group_states(
+        {"knee_l": _unit(knee), "ankle_l": _unit(ankle)}, known, chain,
+        {"knee_l": 0.42, "ankle_l": 0.40})
+    error = np.linalg.norm(states - np.stack([knee, ankle], axis=1)[:, None], axis=3).max(axis=2)
+    truth = error.argmin(axis=1)
+    assert error[np.arange(frames), truth].max() < 1e-6
+    twisted = truth ^ 1  # the same knee, the ankle on its other intersection
+    shin = states[np.arange(frames), twisted, 1] - states[np.arange(frames), twisted, 0]
+    assert hinge_twist(knee - known["hip_l"], shin, left).min() > 0.8
+
+    with_limit = _group_unary("leg_l", states, known, left, up, knee_hinge=True)
+    without = _group_unary("leg_l", states, known, left, up, knee_hinge=False)
+    assert not with_limit[np.arange(frames), truth].any()
+    assert (with_limit - without)[np.arange(frames), twisted].min() > 0.5
