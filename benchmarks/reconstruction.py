@@ -33,15 +33,19 @@ from core.reconstruct import SolveOptions, solve  # noqa: E402
 from core.skeleton import JOINTS  # noqa: E402
 
 PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False)
+NO_LEG_LIMITS = dict(leg_abduction_limit=False, knee_hinge_limit=False)
 # (variant name, options, focal given?): each row adds one thing to the row before
 VARIANTS = (
     ("paper", PAPER, True),
     ("+ P3P seed", dict(PAPER, p3p_seed=True), True),
     ("+ clip bone lengths", dict(PAPER, p3p_seed=True, clip_lengths=True), True),
     ("+ clip-wide depth choice", dict(PAPER, p3p_seed=True, clip_lengths=True,
-                                      clip_depth_choice=True, in_plane_choice=False), True),
-    ("+ in-plane choice", dict(PAPER, p3p_seed=True, clip_lengths=True, clip_depth_choice=True),
-     True),
+                                      clip_depth_choice=True, in_plane_choice=False,
+                                      **NO_LEG_LIMITS), True),
+    ("+ in-plane choice", dict(PAPER, p3p_seed=True, clip_lengths=True, clip_depth_choice=True,
+                               **NO_LEG_LIMITS), True),
+    ("+ leg abduction and knee-hinge limits", dict(PAPER, p3p_seed=True, clip_lengths=True,
+                                                   clip_depth_choice=True), True),
     ("+ refinement (full)", {}, True),
     ("full, focal estimated", {}, False),
 )
