@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from core import depth_choice
-from core.reconstruct import key_triangle_shape, table_lengths
+from core.reconstruct import _group_unary, hinge_twist, key_triangle_shape, table_lengths
 from core.skeleton import JOINT_INDEX
 from core.synthetic import look_at_camera, project, walk_motion
 
@@ -84,8 +84,6 @@ def test_leg_abduction_limit_rejects_a_leg_swung_out_to_the_side():
     swings the leg more than 46 degrees out to the side; the abduction limit adds at least 0.5
     to the mirror's cost on every frame and nothing to the true leg's, which costs nothing,
     and the clip-wide choice keeps the truth on every frame."""
-    from core.reconstruct import _group_unary
-
     rng = np.random.default_rng(20261214)
     frames = 20
     left = np.tile(_unit([0.5 ** 0.5, 0.0, -(0.5 ** 0.5)]), (frames, 1))
@@ -124,8 +122,6 @@ def test_knee_hinge_limit_rejects_a_shin_twisted_out_of_its_plane():
     degrees out of the knee's hinge plane (hinge_twist), though the foot stays within the
     abduction limit; the knee-hinge limit adds at least 0.5 to that state's cost on every
     frame and nothing to the true leg's."""
-    from core.reconstruct import _group_unary, hinge_twist
-
     # hinge_twist: 0 in the plane of the first segment and its forward, sin(angle) out of it
     first = np.array([[0.0, -1.0, 0.0]] * 2)
     second = np.array([[1.0, 0.0, 0.0], [np.cos(0.7), 0.0, np.sin(0.7)]])
