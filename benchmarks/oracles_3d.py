@@ -24,7 +24,6 @@ if REPO not in sys.path:
     sys.path.insert(0, REPO)
 
 import numpy as np  # noqa: E402
-from scipy.ndimage import gaussian_filter1d  # noqa: E402
 
 from benchmarks.cases import load_case, tracks_from_ground_truth  # noqa: E402
 from benchmarks.reconstruction import actor_stature_m  # noqa: E402
@@ -32,9 +31,11 @@ from core import depth_choice  # noqa: E402
 from core.camera import CameraSpec, pixel_rays  # noqa: E402
 from core.key_triangle import KEY_INDEX, body_axes, choose_key_triangles  # noqa: E402
 from core.metrics import score_3d  # noqa: E402
+from core.bone_lengths import (clip_bone_lengths, length_jitter_px, symmetric,  # noqa: E402
+                               table_lengths)
 from core.reconstruct import (AXES_SIGMA_FRAMES, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
-                              JOINT_GROUPS, SolveOptions, _group_unary, clip_bone_lengths,
-                              symmetric, table_lengths, track_noise_px)
+                              JOINT_GROUPS, SolveOptions, _group_unary,
+                              smooth_tracks)
 from core.refine import refine_clip  # noqa: E402
 from core.skeleton import BONES, JOINT_INDEX, KEY_TRIANGLE  # noqa: E402
 
@@ -95,13 +96,13 @@ def solve_with_truth(case, parts):
     focal_px = CameraSpec(focal_px=case.camera["focal_px"]).focal_in_pixels(tracks.image_size)
     principal_point = CameraSpec().principal_point_px(tracks.image_size)
     xy, confidence = tracks.xy, tracks.confidence
-    smooth_xy = gaussian_filter1d(xy, options.track_sigma_frames, axis=0, mode="nearest")
+    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_frames)
     if "lengths" in parts:
         lengths = true_lengths(truth)
     else:
         lengths = clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point,
                                     table_lengths(height), height, options=options,
-                                    noise_px=track_noise_px(xy))
+                                    noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap))
     key = truth[:, KEY_INDEX] if "key" in parts else choose_key_triangles(
         smooth_xy, confidence, focal_px, principal_point, lengths,
         frame_numbers=np.arange(1, len(xy) + 1))

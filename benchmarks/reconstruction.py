@@ -32,20 +32,19 @@ from core.metrics import score_3d  # noqa: E402
 from core.reconstruct import SolveOptions, solve  # noqa: E402
 from core.skeleton import JOINTS  # noqa: E402
 
-PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False)
+PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False,
+             leg_jitter_cap=False)
 NO_LEG_LIMITS = dict(leg_abduction_limit=False, knee_hinge_limit=False)
+CLIP_WIDE = dict(PAPER, p3p_seed=True, clip_lengths=True, clip_depth_choice=True)
 # (variant name, options, focal given?): each row adds one thing to the row before
 VARIANTS = (
     ("paper", PAPER, True),
     ("+ P3P seed", dict(PAPER, p3p_seed=True), True),
     ("+ clip bone lengths", dict(PAPER, p3p_seed=True, clip_lengths=True), True),
-    ("+ clip-wide depth choice", dict(PAPER, p3p_seed=True, clip_lengths=True,
-                                      clip_depth_choice=True, in_plane_choice=False,
-                                      **NO_LEG_LIMITS), True),
-    ("+ in-plane choice", dict(PAPER, p3p_seed=True, clip_lengths=True, clip_depth_choice=True,
-                               **NO_LEG_LIMITS), True),
-    ("+ leg abduction and knee-hinge limits", dict(PAPER, p3p_seed=True, clip_lengths=True,
-                                                   clip_depth_choice=True), True),
+    ("+ clip-wide depth choice", dict(CLIP_WIDE, in_plane_choice=False, **NO_LEG_LIMITS), True),
+    ("+ in-plane choice", dict(CLIP_WIDE, **NO_LEG_LIMITS), True),
+    ("+ leg abduction and knee-hinge limits", CLIP_WIDE, True),
+    ("+ leg jitter cap", dict(CLIP_WIDE, leg_jitter_cap=True), True),
     ("+ refinement (full)", {}, True),
     ("full, focal estimated", {}, False),
 )

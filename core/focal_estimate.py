@@ -36,14 +36,17 @@ REFINE_EVALUATIONS = 30
 # The candidates are scored without the solve's in-plane choice, which trades bone length for
 # stability and flattens the bone-length cue, and with soft_l1 on every residual (measured on
 # the synthetic walks of docs/reconstruction.md, median |error| 14 %; with the in-plane choice
-# 25 %, with the solve's Cauchy loss on the reprojection 16 %).
+# 25 %, with the solve's Cauchy loss on the reprojection 16 %), and with each joint's own
+# jitter (core.bone_lengths.track_noise_px, not the solve's leg jitter cap: with it the first
+# of those walks came out 16 % long instead of within 15 %, tests/test_reconstruct.py).
 REFINE_LOSS = "soft_l1"
 
 
 def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
     """How far the bones stray from constant lengths after the refinement under ``focal_px``:
     the sum of squared bone-length residuals (core.refine, in units of SIGMA_LENGTH_M)."""
-    from .reconstruct import clip_bone_lengths, reconstruct_joints, table_lengths, track_noise_px
+    from .bone_lengths import clip_bone_lengths, table_lengths, track_noise_px
+    from .reconstruct import reconstruct_joints
     from .refine import ClipProblem, refine_clip
 
     options = dataclasses.replace(options, in_plane_choice=False)

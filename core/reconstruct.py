@@ -5,7 +5,8 @@
 Steps (each addition to the paper can be switched off in ``SolveOptions`` to measure it):
 1. the focal length: given (CameraSpec) or estimated from the clip (core.focal_estimate);
 2. bone lengths: the subject's height times core.skeleton's proportions, then (addition)
-   re-proportioned from the clip: a bone never projects longer than its length allows;
+   re-proportioned from the clip: a bone never projects longer than its length allows
+   (core.bone_lengths);
 3. the key triangle: first frame by eqs 6-9 (core.calibrate), seeded by solveP3P (addition) or
    by an upright body facing the camera (the paper); later frames by eqs 10-11;
 4. every other joint centre to fringe by ray-sphere intersection, the near/far choice of each
@@ -21,16 +22,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.special import erfinv
 
 from . import depth_choice
-from .calibrate import (calibrate_first_frame, check_key_triangle, key_triangle_model,
-                        table_shoulder_width)
+from .bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths
+from .calibrate import calibrate_first_frame, check_key_triangle, key_triangle_model
 from .camera import CameraSpec, pixel_rays
 from .errors import VidmocapError
 from .formats import Skeleton3D
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
-from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE, bone_lengths
+from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
 
 # The joints beyond the key triangle, in groups whose near/far choices are decided together,
 # centre to fringe: (group name, [(joint, parent), ...]).
@@ -42,15 +42,10 @@ JOINT_GROUPS = (
     ("leg_l", [("knee_l", "hip_l"), ("ankle_l", "knee_l")]),
     ("leg_r", [("knee_r", "hip_r"), ("ankle_r", "knee_r")]),
 )
-# Bones whose lengths make up the standing height (head top to ankle), and the rest of the
-# height as fractions of it (core.skeleton.REST_POSE_UNIT): ankle above the floor 0.039,
-# hip joints below the pelvis joint 0.020.
-STATURE_BONES = ("head", "neck", "spine")
-STATURE_PAIRS = (("thigh_l", "thigh_r"), ("shin_l", "shin_r"))
-STATURE_REST_FRACTION = 0.039 + 0.020
-# Left/right bone pairs (their lengths are kept equal).
-BONE_PAIRS = tuple((name, name[:-1] + "r") for name, _h, _t in BONES if name.endswith("_l"))
 MIN_DEPTH_M = 0.1
+# the weight of a zero-confidence frame in the tracks' smoothing (a joint lost on every frame
+# around it is still smoothed, by its own positions)
+MIN_SMOOTHING_WEIGHT = 1e-3
 # Depth-choice costs (core.depth_choice): joint-limit weight per unit of sine beyond a slack;
 # elbows and knees may bend backwards by asin(slack) for free; the hip may extend (the thigh
 # behind the body's plane) by asin(HIP_EXTENSION_SLACK); a limb segment may reach across the
@@ -71,14 +66,8 @@ KNEE_HINGE_TWIST = 0.5
 NECK_LEAN = 0.18
 # the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
 IN_PLANE_SHORTFALL = 0.03
-# a bone no frame shows at full length keeps at least this share of the table's length
-LENGTH_FLOOR = 0.8
-LEG_RATIO_FLOOR = 0.95
-FACING_SHARE = 0.6
-# smoothing over frames of the body's axes for the depth choice's priors, and of the tracks
-# to measure their jitter
+# smoothing over frames of the body's axes for the depth choice's priors
 AXES_SIGMA_FRAMES = 3.0
-NOISE_SIGMA_FRAMES = 2.0
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
 BONE_BETWEEN = {frozenset((head, tail)): name for name, head, tail in BONES}
 
@@ -98,11 +87,13 @@ class SolveOptions:
     leg_abduction_limit: the depth choice's cost for a leg (hip to ankle) swung outwards by more
     than asin(LEG_ABDUCTION) (else only the limits towards the midline); knee_hinge_limit: the
     depth choice's cost for a shin out of the knee's hinge plane by more than
-    asin(KNEE_HINGE_TWIST) (hinge_twist);
+    asin(KNEE_HINGE_TWIST) (hinge_twist); leg_jitter_cap: the bone lengths allow for the knees'
+    and ankles' track jitter only up to the clip's median joint jitter
+    (core.bone_lengths.length_jitter_px; else each joint's own);
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
-    track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate
-    (0: none).
+    track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate,
+    weighted by confidence (smooth_tracks; 0: none).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True
@@ -114,6 +105,7 @@ class SolveOptions:
     accel_sigma_m: float = 0.03
     leg_abduction_limit: bool = True
     knee_hinge_limit: bool = True
+    leg_jitter_cap: bool = True
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
@@ -138,21 +130,6 @@ def check_tracks(tracks):
     w, h = tracks.image_size
     if w <= 0 or h <= 0:
         raise VidmocapError("tracks: no image_size; the principal point needs it")
-
-
-def stature_of(lengths, height_m):
-    """Standing height (m) a set of bone lengths stands for: head top to the floor."""
-    total = sum(lengths[name] for name in STATURE_BONES)
-    total += sum(0.5 * (lengths[a] + lengths[b]) for a, b in STATURE_PAIRS)
-    return total + STATURE_REST_FRACTION * height_m
-
-
-def symmetric(lengths):
-    """The lengths with each left/right pair set to the longer of the two."""
-    out = dict(lengths)
-    for a, b in BONE_PAIRS:
-        out[a] = out[b] = max(lengths[a], lengths[b])
-    return out
 
 
 def _group_unary(name, states, known, left, up, *, leg_abduction=True, knee_hinge=True):
@@ -297,127 +274,16 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
     return xyz, total
 
 
-def table_lengths(height_m):
-    """The table's bone lengths for a standing height, plus the key triangle's shoulder width:
-    {bone or "shoulder_width": m}."""
-    lengths = bone_lengths(height_m)
-    lengths["shoulder_width"] = table_shoulder_width(height_m)
-    return lengths
-
-
-def key_triangle_shape(xy, table, quantile):
-    """The key triangle's (clavicle, shoulder width), metres, from tracks xy (F, 16, 2) px.
-
-    Its rise (chest to the shoulder line's midpoint) and the spine (pelvis to chest) both run
-    along the body's up, so their image lengths keep the 3D ratio from any side (median over
-    the clip, within 0.5-2 times the table's): the rise is that ratio times the table's spine.
-    The width: the image width over the rise is at most the body's (the width is seen whole
-    when the body faces the camera), so its ``quantile`` over the clip times the rise (within
-    0.5-2 times the table's ratio), when the hips ever look frontal (their image width over the
-    spine's at least FACING_SHARE of the table's on that quantile of frames); a clip seen only
-    from the side cannot show the width and keeps the table's (table {bone: m}) width over rise.
-    Only the shape matters downstream: clip_bone_lengths sizes every bone by the triangle.
-    """
-    key_xy = xy[:, KEY_INDEX]
-    width_px = np.linalg.norm(key_xy[:, 0] - key_xy[:, 1], axis=1)
-    rise_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - key_xy[:, 2], axis=1)
-    spine_px = np.linalg.norm(xy[:, JOINT_INDEX["chest"]] - xy[:, JOINT_INDEX["pelvis"]], axis=1)
-    table_clavicle = 0.5 * (table["clavicle_l"] + table["clavicle_r"])
-    table_half = 0.5 * table["shoulder_width"]
-    table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
-    share = np.median(rise_px / np.maximum(spine_px, 1e-6))
-    table_share = table_rise / table["spine"]
-    rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
-    hips_px = np.linalg.norm(xy[:, JOINT_INDEX["hip_l"]] - xy[:, JOINT_INDEX["hip_r"]], axis=1)
-    table_hips = (table["hip_l"] + table["hip_r"]) / table["spine"]
-    table_ratio = 2.0 * table_half / table_rise
-    ratio = np.quantile(width_px / np.maximum(rise_px, 1e-6), quantile)
-    if np.quantile(hips_px / np.maximum(spine_px, 1e-6), quantile) < FACING_SHARE * table_hips:
-        # seen only from the side: the table's width over rise
-        ratio = table_ratio
-    width = float(np.clip(ratio, 0.5 * table_ratio, 2.0 * table_ratio)) * rise
-    return float(np.hypot(rise, 0.5 * width)), width
-
-
-def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m, *, options,
-                      noise_px):
-    """Bone lengths re-proportioned from the clip: {bone or "shoulder_width": m}.
-
-    The key triangle's shape from key_triangle_shape. Then, with the triangle at that size,
-    each frame gives its depth; a bone a-b can be no shorter than the distance
-    from the parent's point P_a (on its ray at the chest's depth) to the child's ray,
-    |P_a| sin(angle between the rays), less the lift that the tracks' jitter (``noise_px``
-    (16,) px, track_noise_px of the raw tracks) gives that quantile of a noisy bound. The
-    ``quantile`` of that bound over the clip is the bone's length (never under LENGTH_FLOOR of
-    the table's), left and right alike; everything, the key triangle included, is then scaled
-    to the standing height ``height_m`` (a uniform scale of the triangle scales every depth and
-    bound alike, so one pass is exact). The key triangle
-    comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``), else
-    from track_key_triangle.
-    """
-    quantile = options.length_quantile
-    clip_wide = options.clip_depth_choice and options.p3p_seed
-    p3p_seed = options.p3p_seed
-    shaped = dict(table)
-    clavicle, shaped["shoulder_width"] = key_triangle_shape(xy, table, quantile)
-    shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
-    if clip_wide:
-        key = choose_key_triangles(xy, confidence, focal_px, principal_point, shaped,
-                                   frame_numbers=np.arange(1, len(xy) + 1))
-    else:
-        key = track_key_triangle(xy, focal_px, principal_point, shaped, p3p_seed=p3p_seed)
-    depth = key[:, 2, 2]  # the chest's depth
-    rays = pixel_rays(xy, focal_px, principal_point)
-    # the one-sided normal quantile of ``quantile``: how far noise lifts the upper tail
-    lift = float(np.sqrt(2.0) * erfinv(2.0 * quantile - 1.0))
-    bound = {}
-    for name, head, tail in BONES:
-        ray_a, ray_b = rays[:, JOINT_INDEX[head]], rays[:, JOINT_INDEX[tail]]
-        # |P_a| sin(theta) with P_a = ray_a * depth / ray_a.z
-        sine = np.linalg.norm(np.cross(ray_a, ray_b), axis=1)
-        # the bone's image length noise in metres at the chest's depth: hypot of its two ends
-        noise_m = np.hypot(noise_px[JOINT_INDEX[head]], noise_px[JOINT_INDEX[tail]]) \
-            * depth / focal_px
-        weight = np.minimum(confidence[:, JOINT_INDEX[head]], confidence[:, JOINT_INDEX[tail]])
-        bound[name] = weighted_quantile(depth / ray_a[:, 2] * sine - lift * noise_m, weight,
-                                        quantile)
-    lengths = {name: max(bound[name], LENGTH_FLOOR * table[name]) for name, _h, _t in BONES}
-    for name in ("clavicle_l", "clavicle_r", "shoulder_width"):
-        lengths[name] = shaped[name]
-    lengths = symmetric(lengths)
-    # thigh and shin are near equal in people: each at least LEG_RATIO_FLOOR of the other's
-    # length at the table's ratio (a shin seen only foreshortened, standing, from above)
-    for side in ("l", "r"):
-        thigh, shin = f"thigh_{side}", f"shin_{side}"
-        ratio = table[shin] / table[thigh]
-        longest = max(lengths[thigh] * ratio, lengths[shin])
-        lengths[thigh] = max(lengths[thigh], LEG_RATIO_FLOOR * longest / ratio)
-        lengths[shin] = max(lengths[shin], LEG_RATIO_FLOOR * longest)
-    # scale k with stature(k * lengths) = height: k * (stature - rest) = height - rest
-    rest = STATURE_REST_FRACTION * height_m
-    scale = (height_m - rest) / (stature_of(lengths, height_m) - rest)
-    return {name: value * scale for name, value in lengths.items()}
-
-
-def weighted_quantile(values, weights, quantile):
-    """The ``quantile`` of values (N,) with weights (N,) >= 0 (all equal: np.quantile's linear
-    interpolation between order statistics); no weight at all: unweighted."""
-    if not np.any(weights > 0):
-        weights = np.ones_like(values)
-    order = np.argsort(values)
-    values, weights = values[order], weights[order]
-    # the weighted order statistics' positions, 0 .. 1 from the first to the last
-    cumulative = np.cumsum(weights) - 0.5 * weights
-    position = (cumulative - cumulative[0]) / max(cumulative[-1] - cumulative[0], 1e-12)
-    return float(np.interp(quantile, position, values))
-
-
-def track_noise_px(xy):
-    """Per-joint jitter of 2D tracks (F, 16, 2): (16,) pixels, robust standard deviation of the
-    tracks about their own smoothing (Gaussian, NOISE_SIGMA_FRAMES) per coordinate."""
-    residual = xy - gaussian_filter1d(xy, NOISE_SIGMA_FRAMES, axis=0, mode="nearest")
-    # 1.4826 * median absolute deviation estimates a normal standard deviation
-    return 1.4826 * np.median(np.abs(residual), axis=(0, 2))
+def smooth_tracks(xy, confidence, sigma_frames):
+    """Tracks xy (F, 16, 2) px smoothed over frames by a Gaussian of ``sigma_frames`` (0: as
+    they are), each frame weighted by its confidence (F, 16) in [0, 1], so that a joint the
+    tracker lost (low confidence) does not drag its confident neighbours: (F, 16, 2) px."""
+    if sigma_frames <= 0:
+        return xy
+    weight = np.maximum(confidence, MIN_SMOOTHING_WEIGHT)[..., None]
+    return (gaussian_filter1d(weight * xy, sigma_frames, axis=0, mode="nearest")
+            / gaussian_filter1d(np.broadcast_to(weight, xy.shape), sigma_frames, axis=0,
+                                mode="nearest"))
 
 
 def check_in_front(xyz, frame_numbers):
@@ -462,11 +328,11 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
                                               height_m=height_m, options=options)
     report(1, 4, "bone lengths")
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
-    smooth_xy = (gaussian_filter1d(xy, options.track_sigma_frames, axis=0, mode="nearest")
-                 if options.track_sigma_frames > 0 else xy)
+    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_frames)
     table = table_lengths(height_m)
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
-                                 height_m, options=options, noise_px=track_noise_px(xy))
+                                 height_m, options=options,
+                                 noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap))
                if options.clip_lengths else table)
     report(2, 4, "centre to fringe")
     xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,

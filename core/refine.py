@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse
 from scipy.optimize import least_squares
 
-from .reconstruct import STATURE_REST_FRACTION
+from .bone_lengths import STATURE_REST_FRACTION
 from .skeleton import BONES, JOINT_INDEX, JOINTS
 
 SIGMA_PX = 2.0

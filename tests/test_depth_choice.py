@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from core import depth_choice
-from core.reconstruct import _group_unary, hinge_twist, key_triangle_shape, table_lengths
+from core.bone_lengths import key_triangle_shape, table_lengths
+from core.reconstruct import _group_unary, hinge_twist
 from core.skeleton import JOINT_INDEX
 from core.synthetic import look_at_camera, project, walk_motion
 

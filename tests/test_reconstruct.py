@@ -7,7 +7,7 @@ from core.camera import CameraSpec
 from core.errors import VidmocapError
 from core.formats import Tracks
 from core.metrics import score_3d
-from core.reconstruct import SolveOptions, solve
+from core.reconstruct import SolveOptions, smooth_tracks, solve
 from core.skeleton import BONES, JOINT_INDEX
 from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
 
@@ -135,9 +135,10 @@ def test_joints_behind_the_camera_are_an_error():
 
 def test_a_joint_lost_with_low_confidence_does_not_drag_the_body(rng):
     """The right knee's track 47 px off on 10 of 60 frames, flagged with confidence 0.05 (a
-    tracker losing a joint): the bone lengths weigh frames by confidence, so the body keeps its
-    size and depth (measured: mpjpe 71 mm, the other joints on those frames 115 mm; without the
-    weighting 133 mm and 850 mm; 44 mm clean)."""
+    tracker losing a joint): the tracks' smoothing and the bone lengths weigh frames by
+    confidence, so the body keeps its size and depth (measured: mpjpe 53 mm, the other joints on
+    those frames 88 mm, 47 mm clean; with the smoothing unweighted 86 and 214 mm; without either
+    weighting 133 mm and 850 mm)."""
     tracks, truth = _walk_clip(frames=60, seed=3, noise_px=0.5, rng=rng)
     camera = CameraSpec(focal_px=FOCAL)
     clean = score_3d(solve(tracks, camera=camera).xyz, truth)["mpjpe_mm"]
@@ -148,4 +149,17 @@ def test_a_joint_lost_with_low_confidence_does_not_drag_the_body(rng):
     lost = solve(Tracks(SIZE, 30.0, tracks.frames, xy, confidence), camera=camera)
     assert score_3d(lost.xyz, truth)["mpjpe_mm"] < clean + 40.0
     others = np.delete(np.linalg.norm(lost.xyz[20:30] - truth[20:30], axis=2), knee, axis=1)
-    assert others.mean() < 0.15
+    assert others.mean() < 0.11
+
+
+def test_smoothing_lets_a_lost_joint_go():
+    """A still track with one frame 40 px off at confidence 0: the confidence-weighted smoothing
+    keeps its neighbours within a few hundredths of a pixel (unweighted: 8.5 px on the next
+    frame) and puts the lost frame back on the track."""
+    xy = np.full((21, 16, 2), 100.0)
+    confidence = np.ones((21, 16))
+    xy[10, 3] += 40.0
+    confidence[10, 3] = 0.0
+    smooth = smooth_tracks(xy, confidence, 1.5)
+    assert np.abs(smooth - 100.0).max() < 0.05
+    assert np.array_equal(smooth_tracks(xy, confidence, 0.0), xy)

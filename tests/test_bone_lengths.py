@@ -1,0 +1,54 @@
+"""Bone lengths from the clip (core.bone_lengths): the legs' jitter cap."""
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from core.bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths, track_noise_px
+from core.reconstruct import SolveOptions
+from core.skeleton import JOINT_INDEX
+from core.synthetic import look_at_camera, project, run_motion, world_to_camera
+
+LEGS = [JOINT_INDEX[name] for name in ("knee_l", "knee_r", "ankle_l", "ankle_r")]
+
+
+def _sideways_run():
+    """A seeded run seen from the side 9 m away, 1 px of seeded noise: (xy (F, 16, 2) px,
+    true camera-space joints (F, 16, 3) m, focal px, principal point px)."""
+    world = run_motion(90, fps=30.0, height_m=1.7, seed=11, heading_deg=90.0, speed_mps=3.0)
+    centre = world[:, 3].mean(axis=0)
+    camera = look_at_camera((centre[0], centre[1] - 9.0, 1.4), (centre[0], centre[1], 0.9),
+                            focal_px=900.0, image_size=(960, 540))
+    xy = project(world, camera) + np.random.default_rng(5).normal(0.0, 1.0, (90, 16, 2))
+    return xy, world_to_camera(world, camera), 900.0, (479.5, 269.5)
+
+
+def _leg_over_spine(lengths):
+    return (lengths["thigh_l"] + lengths["shin_l"]) / lengths["spine"]
+
+
+def test_the_legs_jitter_cap_keeps_a_runners_legs_long():
+    """The swing of a runner's legs reads as 2.5-5 px of jitter on 1 px tracks; capped at the
+    clip's median joint jitter, the legs' length against the spine comes within 5 % of the
+    truth (4 % short; uncapped, 8 %)."""
+    xy, truth, focal, centre = _sideways_run()
+    raw, capped = track_noise_px(xy), length_jitter_px(xy)
+    assert raw[LEGS].max() > 2.5 * np.median(raw)
+    assert np.allclose(capped[LEGS], np.minimum(raw[LEGS], np.median(raw)))
+    others = [j for j in range(16) if j not in LEGS]
+    assert np.array_equal(capped[others], raw[others])
+    assert np.array_equal(length_jitter_px(xy, leg_cap=False), raw)
+
+    def length(a, b):
+        return np.median(np.linalg.norm(truth[:, JOINT_INDEX[a]] - truth[:, JOINT_INDEX[b]],
+                                        axis=1))
+    true_ratio = (length("hip_l", "knee_l") + length("knee_l", "ankle_l")) / length("pelvis",
+                                                                                    "chest")
+    # the bounds on the lightly smoothed tracks, as core.reconstruct.solve measures them
+    smooth = gaussian_filter1d(xy, SolveOptions().track_sigma_frames, axis=0, mode="nearest")
+    ratios = []
+    for noise in (raw, capped):
+        lengths = clip_bone_lengths(smooth, np.ones((90, 16)), focal, centre, table_lengths(1.7),
+                                    1.7, options=SolveOptions(), noise_px=noise)
+        ratios.append(_leg_over_spine(lengths) / true_ratio)
+    assert ratios[0] < 0.93
+    assert 0.95 < ratios[1] < 1.05
