@@ -35,7 +35,7 @@ from core.bone_lengths import (clip_bone_lengths, length_jitter_px, symmetric,  
                                table_lengths)
 from core.reconstruct import (AXES_SIGMA_FRAMES, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
                               JOINT_GROUPS, SolveOptions, _group_unary,
-                              smooth_tracks)
+                              group_step_cost, smooth_tracks)
 from core.refine import refine_clip  # noqa: E402
 from core.skeleton import BONES, JOINT_INDEX, KEY_TRIANGLE  # noqa: E402
 
@@ -66,8 +66,9 @@ def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, tr
     left, up = body_axes(key, smooth_frames=AXES_SIGMA_FRAMES)
     rays = pixel_rays(xy, focal_px, principal_point)
     for name, chain in JOINT_GROUPS:
+        joint_rays = {joint: rays[:, JOINT_INDEX[joint]] for joint, _p in chain}
         states, shortfall = depth_choice.group_states(
-            {joint: rays[:, JOINT_INDEX[joint]] for joint, _p in chain}, known, chain,
+            joint_rays, known, chain,
             {joint: lengths[BONE_BETWEEN[frozenset((joint, parent))]] for joint, parent in chain},
             in_plane=True)
         anchor = known[chain[0][1]]
@@ -80,8 +81,10 @@ def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, tr
             weight = confidence[:, [JOINT_INDEX[j] for j, _p in chain]].mean(axis=1)
             unary = weight[:, None] * (_group_unary(name, states, known, left, up)
                                        + shortfall / IN_PLANE_SHORTFALL ** 2)
+            step = group_step_cost(name, states, joint_rays, known, weight)
             path, _cost = depth_choice.viterbi_second_order(
-                states, unary, accel_sigma_m=SolveOptions().accel_sigma_m, origin=anchor)
+                states, unary, accel_sigma_m=SolveOptions().accel_sigma_m, origin=anchor,
+                step_cost=step)
         chosen = states[np.arange(frames), path]
         for k, (joint, _parent) in enumerate(chain):
             known[joint] = xyz[:, JOINT_INDEX[joint]] = chosen[:, k]

@@ -84,14 +84,16 @@ def group_states(rays, anchors, chain, lengths, *, in_plane=False):
     return out, shortfall
 
 
-def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None):
+def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None, step_cost=None):
     """The least-cost path of states over frames.
 
     positions (F, S, K, 3) m; unary (F, S) costs; origin (F, 3) or None: positions are taken
-    relative to it (the group's anchor), so the body's travel does not count as acceleration.
+    relative to it (the group's anchor), so the body's travel does not count as acceleration;
+    step_cost (F, S, S) or None: the cost of state a on frame t-1 followed by b on frame t at
+    [t, a, b] (row 0 unused).
     Path cost: sum of unary + sum_t |X_t - 2 X_(t-1) + X_(t-2)|^2 / accel_sigma_m^2 over the
-    group's joints, + the same for first differences at the first step. Returns ((F,) int
-    states, float cost of that path).
+    group's joints, + the same for first differences at the first step, + the step costs.
+    Returns ((F,) int states, float cost of that path).
     """
     frames, count = unary.shape
     rel = positions if origin is None else positions - origin[:, None, None, :]
@@ -101,6 +103,8 @@ def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None):
     step = rel[1][None, :] - rel[0][:, None]  # (S_prev, S, K, 3)
     cost = unary[0][:, None] + unary[1][None, :] + (step ** 2).sum(axis=(2, 3)) / (
         4.0 * accel_sigma_m ** 2)
+    if step_cost is not None:
+        cost = cost + step_cost[1]
     back = np.zeros((frames, count, count), dtype=np.int64)
     for t in range(2, frames):
         # acceleration for (c, a, b): X_t[b] - 2 X_(t-1)[a] + X_(t-2)[c]
@@ -109,12 +113,33 @@ def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None):
         total = cost[:, :, None] + (acc ** 2).sum(axis=(3, 4)) / accel_sigma_m ** 2  # (c, a, b)
         back[t] = np.argmin(total, axis=0)
         cost = np.min(total, axis=0) + unary[t][None, :]
+        if step_cost is not None:
+            cost = cost + step_cost[t]
     a, b = np.unravel_index(int(np.argmin(cost)), cost.shape)
     path = np.empty(frames, dtype=np.int64)
     path[-1], path[-2] = b, a
     for t in range(frames - 1, 1, -1):
         path[t - 2] = back[t][path[t - 1], path[t]]
     return path, float(cost[a, b])
+
+
+def planted_step_cost(points, ray, anchor, *, still_m, sigma_m):
+    """Step costs (F, S, S) for viterbi_second_order: a foot whose image stands still stays at
+    its depth. points (F, S, 3) m, the joint under each state; ray (F, 3) its unit viewing ray;
+    anchor (F, 3) m, a joint near it whose depth scales the ray's turn to metres. On frame t the
+    image moves by about |ray_t - ray_(t-1)| |anchor_t| metres across the view; below
+    ``still_m`` (weight 1 - move / still_m) the change of distance from the camera from state a
+    to state b costs weight ((|X_t[b]| - |X_(t-1)[a]|) / sigma_m)^2; row 0 is zero."""
+    frames, count = points.shape[:2]
+    out = np.zeros((frames, count, count))
+    if frames < 2:
+        return out
+    move = np.linalg.norm(np.diff(ray, axis=0), axis=1) * np.linalg.norm(anchor[1:], axis=1)
+    weight = np.clip(1.0 - move / still_m, 0.0, 1.0)
+    depth = np.linalg.norm(points, axis=2)
+    change = depth[1:, None, :] - depth[:-1, :, None]  # (F-1, a, b)
+    out[1:] = weight[:, None, None] * (change / sigma_m) ** 2
+    return out
 
 
 def greedy_path(positions, origin=None):

@@ -66,6 +66,11 @@ KNEE_HINGE_TWIST = 0.5
 NECK_LEAN = 0.18
 # the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
 IN_PLANE_SHORTFALL = 0.03
+# a planted foot (SolveOptions.planted_feet): an ankle whose image moves less than
+# PLANTED_STILL_M across the view per frame (0.6 m/s at 30 fps; a swinging foot moves several
+# m/s) keeps its distance from the camera, give or take PLANTED_DEPTH_SIGMA_M per frame
+PLANTED_STILL_M = 0.02
+PLANTED_DEPTH_SIGMA_M = 0.01
 # smoothing over frames of the body's axes for the depth choice's priors
 AXES_SIGMA_FRAMES = 3.0
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
@@ -89,7 +94,9 @@ class SolveOptions:
     depth choice's cost for a shin out of the knee's hinge plane by more than
     asin(KNEE_HINGE_TWIST) (hinge_twist); leg_jitter_cap: the bone lengths allow for the knees'
     and ankles' track jitter only up to the clip's median joint jitter
-    (core.bone_lengths.length_jitter_px; else each joint's own);
+    (core.bone_lengths.length_jitter_px; else each joint's own); planted_feet: the legs' depth
+    choice keeps an ankle whose image stands still at its distance from the camera
+    (group_step_cost);
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
     track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate,
@@ -106,6 +113,7 @@ class SolveOptions:
     leg_abduction_limit: bool = True
     knee_hinge_limit: bool = True
     leg_jitter_cap: bool = True
+    planted_feet: bool = True
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
@@ -195,6 +203,20 @@ def _group_unary(name, states, known, left, up, *, leg_abduction=True, knee_hing
     return cost
 
 
+def group_step_cost(name, states, rays, known, weight, *, planted_feet=True):
+    """Frame-to-frame costs (F, S, S) of a group's states (F, S, K, 3) for the Viterbi, or None:
+    for a leg with ``planted_feet`` (SolveOptions.planted_feet), depth_choice.planted_step_cost
+    of its ankle (rays {joint: (F, 3)}, known {joint: (F, 3)} with the hip) times the group's
+    confidence weight (F,)."""
+    if not (planted_feet and name.startswith("leg")):
+        return None
+    side = name[-1]
+    cost = depth_choice.planted_step_cost(states[:, :, 1], rays[f"ankle_{side}"],
+                                          known[f"hip_{side}"], still_m=PLANTED_STILL_M,
+                                          sigma_m=PLANTED_DEPTH_SIGMA_M)
+    return weight[:, None, None] * cost
+
+
 def hinge_twist(first, second, across):
     """|sine| of the angle between the second segment (F, 3) and the hinge plane of the first
     (F, 3): the plane containing the first segment normal to the part of ``across`` (F, 3; the
@@ -261,9 +283,11 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
                              leg_abduction=options.leg_abduction_limit,
                              knee_hinge=options.knee_hinge_limit)
                 + shortfall / IN_PLANE_SHORTFALL ** 2)
+            step = group_step_cost(name, states, joint_rays, known, weight,
+                                   planted_feet=options.planted_feet)
             path, cost = depth_choice.viterbi_second_order(states, unary,
                                                            accel_sigma_m=options.accel_sigma_m,
-                                                           origin=anchor)
+                                                           origin=anchor, step_cost=step)
             total += cost
         else:
             path = depth_choice.greedy_path(states, origin=anchor)

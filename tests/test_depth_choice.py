@@ -154,3 +154,33 @@ def test_knee_hinge_limit_rejects_a_shin_twisted_out_of_its_plane():
     without = _group_unary("leg_l", states, known, left, up, knee_hinge=False)
     assert not with_limit[np.arange(frames), truth].any()
     assert (with_limit - without)[np.arange(frames), twisted].min() > 0.5
+
+
+def test_a_planted_foot_keeps_its_depth():
+    """An ankle whose image stands still for 20 frames, 4 m away, while the hip comes 3 cm a
+    frame towards the camera; two smooth candidates on the ankle's ray: one at a constant 4 m
+    (planted), one travelling with the hip (the mirror image of a leg carried along). Relative
+    to the hip the travelling one stands still, so without the step cost the Viterbi prefers it;
+    with it the planted one wins (the travelling one costs (0.03 / 0.01)^2 = 9 a frame)."""
+    frames = 20
+    ray = np.tile(_unit([0.1, 0.3, 1.0]), (frames, 1))
+    travelling = ray * (4.0 - 0.03 * np.arange(frames))[:, None]
+    hip = travelling + np.array([0.0, -0.8, 0.0])
+    points = np.stack([travelling, ray * 4.0], axis=1)  # (F, S=2, 3)
+    positions = points[:, :, None, :]
+    unary = np.zeros((frames, 2))
+    step = depth_choice.planted_step_cost(points, ray, hip, still_m=0.02, sigma_m=0.01)
+    assert step.shape == (frames, 2, 2)
+    assert step[0].max() == 0.0
+    assert step[5, 0, 0] == pytest.approx(9.0)
+    assert step[5, 1, 1] == pytest.approx(0.0)
+    carried, _cost = depth_choice.viterbi_second_order(positions, unary, accel_sigma_m=0.03,
+                                                       origin=hip)
+    assert set(carried) == {0}
+    planted, _cost = depth_choice.viterbi_second_order(positions, unary, accel_sigma_m=0.03,
+                                                       origin=hip, step_cost=step)
+    assert set(planted[1:]) == {1}  # on frame 0 the two candidates are the same point
+    # an image moving 3 cm a frame across the view (above still_m): no step cost at all
+    moving = ray + np.arange(frames)[:, None] * np.array([0.03 / 4.0, 0.0, 0.0])
+    assert depth_choice.planted_step_cost(points, moving, hip, still_m=0.02,
+                                          sigma_m=0.01).max() == 0.0
