@@ -42,9 +42,10 @@ REFINE_EVALUATIONS = 30
 REFINE_LOSS = "soft_l1"
 
 
-def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
+def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, fps=30.0):
     """How far the bones stray from constant lengths after the refinement under ``focal_px``:
-    the sum of squared bone-length residuals (core.refine, in units of SIGMA_LENGTH_M)."""
+    the sum of squared bone-length residuals (core.refine, in units of SIGMA_LENGTH_M); fps:
+    the frame rate of the frames xy (frames per second)."""
     from .bone_lengths import clip_bone_lengths, table_lengths, track_noise_px
     from .reconstruct import reconstruct_joints
     from .refine import ClipProblem, refine_clip
@@ -53,7 +54,8 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
     table = table_lengths(height_m)
     lengths = clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m,
                                 options=options, noise_px=track_noise_px(xy))
-    xyz = reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, options=options)
+    xyz = reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, options=options,
+                             fps=fps)
     xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                height_m=height_m, free_lengths=True,
                                max_evaluations=REFINE_EVALUATIONS, loss=REFINE_LOSS)
@@ -62,13 +64,13 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options):
     return float(np.sum(residual[problem.n_reproj:problem.n_reproj + problem.n_bone] ** 2))
 
 
-def _costs(candidates, xy, confidence, principal_point, height_m, options):
+def _costs(candidates, xy, confidence, principal_point, height_m, options, fps):
     """focal_cost of each candidate (N,) px: (N,), inf where it does not reconstruct."""
     costs = []
     for focal in candidates:
         try:
             costs.append(focal_cost(xy, confidence, focal, principal_point,
-                                    height_m=height_m, options=options))
+                                    height_m=height_m, options=options, fps=fps))
         except VidmocapError:
             costs.append(np.inf)
     return np.array(costs)
@@ -91,16 +93,17 @@ def curve_minimum(candidates, costs):
     return float(np.exp(vertex)), bool(x.min() < vertex < x.max())
 
 
-def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options):
+def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options, fps=30.0):
     """(focal_px, {"focal_px", "source": "estimated" or "fallback (50 mm)",
-    "candidates": [[f, cost], ...]})."""
+    "candidates": [[f, cost], ...]}) from tracks xy (F, 16, 2) px at ``fps`` frames per second."""
     step = max(1, int(np.ceil(len(xy) / MAX_FRAMES)))
     sample_xy, sample_conf = xy[::step], confidence[::step]
     if len(sample_xy) < 2:
-        sample_xy, sample_conf = xy, confidence
+        sample_xy, sample_conf, step = xy, confidence, 1
     low, high = options.focal_range_px
     candidates = max(image_size) * np.geomspace(low, high, GRID_SIZE)
-    costs = _costs(candidates, sample_xy, sample_conf, principal_point, height_m, options)
+    costs = _costs(candidates, sample_xy, sample_conf, principal_point, height_m, options,
+                   fps / step)
     if not np.isfinite(costs).any():
         raise VidmocapError("cannot estimate the focal length: no candidate reconstructs the "
                             "clip; give it with --focal-mm/--sensor-mm or --focal-px")

@@ -66,11 +66,12 @@ KNEE_HINGE_TWIST = 0.5
 NECK_LEAN = 0.18
 # the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
 IN_PLANE_SHORTFALL = 0.03
-# a planted foot (SolveOptions.planted_feet): an ankle whose image moves less than
-# PLANTED_STILL_M across the view per frame (0.6 m/s at 30 fps; a swinging foot moves several
-# m/s) keeps its distance from the camera, give or take PLANTED_DEPTH_SIGMA_M per frame
-PLANTED_STILL_M = 0.02
-PLANTED_DEPTH_SIGMA_M = 0.01
+# a planted foot (SolveOptions.planted_feet): an ankle whose image moves slower than
+# PLANTED_STILL_M_PER_S across the view (a swinging foot moves several m/s) keeps its distance
+# from the camera, give or take PLANTED_DEPTH_SIGMA_M_PER_S (per frame: these over the frame
+# rate; measured at 30 fps, 2 cm and 1 cm per frame)
+PLANTED_STILL_M_PER_S = 0.6
+PLANTED_DEPTH_SIGMA_M_PER_S = 0.3
 # smoothing over frames of the body's axes for the depth choice's priors
 AXES_SIGMA_FRAMES = 3.0
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
@@ -203,17 +204,18 @@ def _group_unary(name, states, known, left, up, *, leg_abduction=True, knee_hing
     return cost
 
 
-def group_step_cost(name, states, rays, known, weight, *, planted_feet=True):
+def group_step_cost(name, states, rays, known, weight, *, planted_feet=True, fps=30.0):
     """Frame-to-frame costs (F, S, S) of a group's states (F, S, K, 3) for the Viterbi, or None:
     for a leg with ``planted_feet`` (SolveOptions.planted_feet), depth_choice.planted_step_cost
     of its ankle (rays {joint: (F, 3)}, known {joint: (F, 3)} with the hip) times the group's
-    confidence weight (F,)."""
+    confidence weight (F,); fps: the clip's frame rate (frames per second)."""
     if not (planted_feet and name.startswith("leg")):
         return None
     side = name[-1]
     cost = depth_choice.planted_step_cost(states[:, :, 1], rays[f"ankle_{side}"],
-                                          known[f"hip_{side}"], still_m=PLANTED_STILL_M,
-                                          sigma_m=PLANTED_DEPTH_SIGMA_M)
+                                          known[f"hip_{side}"],
+                                          still_m=PLANTED_STILL_M_PER_S / fps,
+                                          sigma_m=PLANTED_DEPTH_SIGMA_M_PER_S / fps)
     return weight[:, None, None] * cost
 
 
@@ -229,21 +231,21 @@ def hinge_twist(first, second, across):
 
 
 def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, options,
-                       frame_numbers=None):
+                       frame_numbers=None, fps=30.0):
     """Every joint on every frame before refinement: (F, 16, 3) camera space m.
 
     The key triangle: with ``options.clip_depth_choice`` (and ``p3p_seed``) chosen over the
     clip (choose_key_triangles); else tracked by eqs 10-11 from the first frame, where with
     ``p3p_seed`` every first-frame pose is followed through the clip and the one whose skeleton
     costs least (body shape, joint limits, smooth motion) is kept, and without it the paper's
-    single facing-body seed.
+    single facing-body seed. fps: the clip's frame rate (frames per second).
     """
     numbers = frame_numbers if frame_numbers is not None else np.arange(1, len(xy) + 1)
     if options.clip_depth_choice and options.p3p_seed:
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, lengths,
                                    frame_numbers=numbers)
         return _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths,
-                                options)[0]
+                                options, fps=fps)[0]
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
                                lengths["shoulder_width"])
     poses = calibrate_first_frame(xy[0, KEY_INDEX], model, focal_px, principal_point,
@@ -253,13 +255,14 @@ def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, op
         key = track_key_triangle(xy, focal_px, principal_point, lengths,
                                  p3p_seed=options.p3p_seed, first_pose=pose)
         xyz, cost = _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths,
-                                     options)
+                                     options, fps=fps)
         if best is None or cost < best[1]:
             best = (xyz, cost)
     return best[0]
 
 
-def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, options):
+def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, options, *,
+                     fps=30.0):
     """Centre to fringe from the key joints (F, 3, 3): ((F, 16, 3) joints m, total path cost)."""
     frames = len(xy)
     xyz = np.empty((frames, len(JOINTS), 3))
@@ -284,7 +287,7 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
                              knee_hinge=options.knee_hinge_limit)
                 + shortfall / IN_PLANE_SHORTFALL ** 2)
             step = group_step_cost(name, states, joint_rays, known, weight,
-                                   planted_feet=options.planted_feet)
+                                   planted_feet=options.planted_feet, fps=fps)
             path, cost = depth_choice.viterbi_second_order(states, unary,
                                                            accel_sigma_m=options.accel_sigma_m,
                                                            origin=anchor, step_cost=step)
@@ -349,7 +352,8 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     if focal_px is None:
         report(0, 4, "estimating the focal length")
         focal_px, focal_info = estimate_focal(xy, confidence, principal_point, tracks.image_size,
-                                              height_m=height_m, options=options)
+                                              height_m=height_m, options=options,
+                                              fps=tracks.fps)
     report(1, 4, "bone lengths")
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_frames)
@@ -360,7 +364,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
                if options.clip_lengths else table)
     report(2, 4, "centre to fringe")
     xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,
-                             options=options, frame_numbers=tracks.frames)
+                             options=options, frame_numbers=tracks.frames, fps=tracks.fps)
     check_in_front(xyz, tracks.frames)
     if options.refine:
         report(3, 4, "refining over the clip")

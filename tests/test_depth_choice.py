@@ -5,7 +5,7 @@ import pytest
 
 from core import depth_choice
 from core.bone_lengths import key_triangle_shape, table_lengths
-from core.reconstruct import _group_unary, hinge_twist
+from core.reconstruct import _group_unary, group_step_cost, hinge_twist
 from core.skeleton import JOINT_INDEX
 from core.synthetic import look_at_camera, project, walk_motion
 
@@ -184,3 +184,22 @@ def test_a_planted_foot_keeps_its_depth():
     moving = ray + np.arange(frames)[:, None] * np.array([0.03 / 4.0, 0.0, 0.0])
     assert depth_choice.planted_step_cost(points, moving, hip, still_m=0.02,
                                           sigma_m=0.01).max() == 0.0
+
+
+@pytest.mark.parametrize("fps", [30.0, 60.0])
+def test_planted_foot_cost_is_the_same_at_any_frame_rate(fps):
+    """The same motion sampled at 30 and 60 fps: an ankle 3 m away whose image drifts 0.3 m/s
+    across the view, one candidate whose distance from the camera changes 0.15 m/s. The gate
+    (0.6 m/s) and the depth scale (0.3 m/s) are speeds, so each frame costs the same: weight
+    1 - 0.3 / 0.6 = 0.5 times (0.15 / 0.3)^2 = 0.25, so 0.125."""
+    frames = 12
+    t = np.arange(frames) / fps
+    across = np.stack([0.3 * t, np.zeros(frames), np.full(frames, 3.0)], axis=1)
+    ray = across / np.linalg.norm(across, axis=1, keepdims=True)
+    hip = across.copy()  # the joint whose distance scales the ray's turn to metres
+    points = np.stack([ray * 3.0, ray * (3.0 + 0.15 * t)[:, None]], axis=1)  # (F, S=2, 3)
+    states = np.stack([points, points], axis=2)  # (F, S, K=2 joints: knee, ankle), ankle used
+    weight = np.ones(frames)
+    step = group_step_cost("leg_l", states, {"ankle_l": ray}, {"hip_l": hip}, weight, fps=fps)
+    assert step[1:, 1, 1] == pytest.approx(0.125, rel=0.02)  # staying on the moving one
+    assert step[1:, 0, 0] == pytest.approx(0.0, abs=1e-9)
