@@ -1,0 +1,69 @@
+"""Tunables of the 2D joint tracker (``core.tracker``): ``TrackerOptions``.
+
+Every field is generic (nothing is fitted to one clip by name); docs/tracker.md says what each
+addition buys and what was measured on which clips.
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass
+class TrackerOptions:
+    """Tunables of the tracker (all generic: nothing here is fitted to one clip).
+
+    presmooth_sigma: Gaussian blur (px) of each frame before matching (sensor noise);
+    sample_spacing_px, max_rows, max_cols: sub-pixel grid of a block (one sample per
+        ``sample_spacing_px`` of the frame-one block, capped);
+    step_ratio: coarse ring step as a fraction of the part's anatomical length;
+    min_rings: rings always walked before the stopping rule applies; final_step_px: finest step;
+    refine_rings: rings walked at each finer step of the coarse-to-fine refinement;
+    search_scale: multiplies every part's search radius (``track_plan.Part.search_ratio``);
+    anchor_share: share of D measured against the first-frame template;
+    foreground_weight: how much D grows (colour units) for a block wholly on background colours
+        (``track_colour.ForegroundModel``; 0 switches the model off);
+    zero_mean_share: share of D measured on zero-mean colours (lighting changes);
+    adapt_rate: linear-weighting rate of the colour model on reliable frames;
+    prediction_weight, length_weight: prior costs (x the part's typical D) for the squared
+        distance to the prediction and the squared change of length, both over the part length;
+    reference_length_weight: prior cost (x typical D) of the squared log ratio of the length to
+        the marked frame's length (times the body's image scale): stops a joint sliding along
+        a weakly textured limb;
+    kalman_q, kalman_r: acceleration and measurement noise variances of equations 1-2;
+    reliable_ratio: a joint-frame is reliable when S >= reliable_ratio x the part's typical S;
+    max_gap: longest run of unreliable frames that is interpolated (section 3.2);
+    interpolate: whether ``result()`` interpolates those runs at all;
+    refine_middle_joints: re-find each elbow and knee with its upper and lower blocks together
+        once the wrist / ankle below it is found;
+    flow_share: how far (0..1) each anchored part's matched tip is moved towards its
+        optical-flow measurement, the previous tip offset carried by the flow of the block
+        (``track_flow.BodyFlow``) and added to the tracked anchor; 0 switches the flow off;
+    flow_scale: the optical flow runs on grey frames downscaled by this factor;
+    fold_weight: prior cost (x typical D) of a block folded flat onto its parent block, for
+        parts with a fold limit (``track_plan.Part.min_fold_deg``: the shins), squared hinge
+        below the limit (``limb_fold.fold_hinge``); 0 switches it off.
+    """
+    presmooth_sigma: float = 1.5
+    sample_spacing_px: float = 2.5
+    max_rows: int = 16
+    max_cols: int = 8
+    step_ratio: float = 0.12
+    min_rings: int = 2
+    search_scale: float = 1.0
+    final_step_px: float = 0.5
+    refine_rings: int = 1
+    foreground_weight: float = 30.0
+    anchor_share: float = 0.5
+    zero_mean_share: float = 0.3
+    adapt_rate: float = 0.1
+    prediction_weight: float = 0.5
+    length_weight: float = 1.0
+    reference_length_weight: float = 2.0
+    kalman_q: float = 0.5
+    kalman_r: float = 1.0
+    reliable_ratio: float = 0.6
+    max_gap: int = 6
+    interpolate: bool = True
+    refine_middle_joints: bool = False
+    flow_share: float = 0.5
+    flow_scale: float = 0.5
+    fold_weight: float = 2.0
