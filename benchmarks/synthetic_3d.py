@@ -2,6 +2,7 @@
 bench's four clips.
 
     python benchmarks/synthetic_3d.py
+    python benchmarks/synthetic_3d.py --timing    # seconds to solve a 300-frame walk
 
 Seven clips (core.synthetic's walk, run and wave motions, seed 11, 90 frames at 30 fps, a
 1.7 m body, a 900 px camera looking at the path's middle from 3.5-9 m, 1 px of seeded
@@ -9,8 +10,10 @@ Gaussian noise on every joint), solved with the true focal length and height by 
 method; prints mpjpe / pa_mpjpe (mm) per clip and their averages.
 """
 
+import argparse
 import os
 import sys
+import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if REPO not in sys.path:
@@ -39,18 +42,37 @@ CLIPS = (("walk, facing", walk_motion, dict(heading_deg=0.0, speed_mps=1.0), 6.0
          ("wave, 40 degrees", wave_motion, dict(heading_deg=40.0), 3.5))
 
 
-def synthetic_clip(motion, keywords, distance_m):
-    """(Tracks, (F, 16, 3) true camera-space joints m) of one clip."""
-    world = motion(FRAMES, fps=30.0, height_m=HEIGHT_M, seed=11, **keywords)
+def synthetic_clip(motion, keywords, distance_m, frames=FRAMES):
+    """(Tracks, (F, 16, 3) true camera-space joints m) of one clip of ``frames`` frames."""
+    world = motion(frames, fps=30.0, height_m=HEIGHT_M, seed=11, **keywords)
     centre = world[:, 3].mean(axis=0)
     camera = look_at_camera((centre[0], centre[1] - distance_m, 1.4), (centre[0], centre[1], 0.9),
                             focal_px=FOCAL_PX, image_size=SIZE)
-    xy = project(world, camera) + np.random.default_rng(5).normal(0.0, 1.0, (FRAMES, 16, 2))
-    tracks = Tracks(SIZE, 30.0, np.arange(1, FRAMES + 1), xy, np.ones((FRAMES, 16)))
+    xy = project(world, camera) + np.random.default_rng(5).normal(0.0, 1.0, (frames, 16, 2))
+    tracks = Tracks(SIZE, 30.0, np.arange(1, frames + 1), xy, np.ones((frames, 16)))
     return tracks, world_to_camera(world, camera)
 
 
+def timing(frames=300):
+    """Print the wall and CPU seconds of solving a ``frames``-frame sideways walk, with the
+    focal length given and estimated."""
+    tracks, _truth = synthetic_clip(walk_motion, dict(heading_deg=90.0, speed_mps=1.0), 6.0,
+                                    frames=frames)
+    for label, camera in (("focal given", CameraSpec(focal_px=FOCAL_PX)),
+                          ("focal estimated", None)):
+        wall, cpu = time.perf_counter(), time.process_time()
+        solve(tracks, camera=camera, height_m=HEIGHT_M)
+        print(f"{frames} frames, {label}: {time.perf_counter() - wall:.1f} s wall, "
+              f"{time.process_time() - cpu:.1f} s CPU", flush=True)
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--timing", action="store_true",
+                        help="time a 300-frame walk instead of scoring the seven clips")
+    if parser.parse_args().timing:
+        timing()
+        return
     scores = []
     for name, motion, keywords, distance in CLIPS:
         tracks, truth = synthetic_clip(motion, keywords, distance)
