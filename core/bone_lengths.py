@@ -60,7 +60,7 @@ def table_lengths(height_m):
     return lengths
 
 
-def key_triangle_shape(xy, table, quantile):
+def key_triangle_shape(xy, table, quantile, confidence=None):
     """The key triangle's (clavicle, shoulder width), metres, from tracks xy (F, 16, 2) px.
 
     Its rise (chest to the shoulder line's midpoint) and the spine (pelvis to chest) both run
@@ -72,7 +72,17 @@ def key_triangle_shape(xy, table, quantile):
     spine's at least FACING_SHARE of the table's on that quantile of frames); a clip seen only
     from the side cannot show the width and keeps the table's (table {bone: m}) width over rise.
     Only the shape matters downstream: clip_bone_lengths sizes every bone by the triangle.
+    confidence (F, 16) in [0, 1] or None (all 1): each frame's ratios weighted by the lowest
+    confidence of the joints they use, so that a shoulder the tracker lost does not reshape
+    the triangle.
     """
+    if confidence is None:
+        confidence = np.ones(xy.shape[:2])
+    key_weight = confidence[:, KEY_INDEX].min(axis=1)
+    spine_weight = np.minimum(key_weight, confidence[:, [JOINT_INDEX["chest"],
+                                                         JOINT_INDEX["pelvis"]]].min(axis=1))
+    hips_weight = np.minimum(spine_weight, confidence[:, [JOINT_INDEX["hip_l"],
+                                                          JOINT_INDEX["hip_r"]]].min(axis=1))
     key_xy = xy[:, KEY_INDEX]
     width_px = np.linalg.norm(key_xy[:, 0] - key_xy[:, 1], axis=1)
     rise_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - key_xy[:, 2], axis=1)
@@ -80,14 +90,15 @@ def key_triangle_shape(xy, table, quantile):
     table_clavicle = 0.5 * (table["clavicle_l"] + table["clavicle_r"])
     table_half = 0.5 * table["shoulder_width"]
     table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
-    share = np.median(rise_px / np.maximum(spine_px, 1e-6))
+    share = weighted_quantile(rise_px / np.maximum(spine_px, 1e-6), spine_weight, 0.5)
     table_share = table_rise / table["spine"]
     rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
     hips_px = np.linalg.norm(xy[:, JOINT_INDEX["hip_l"]] - xy[:, JOINT_INDEX["hip_r"]], axis=1)
     table_hips = (table["hip_l"] + table["hip_r"]) / table["spine"]
     table_ratio = 2.0 * table_half / table_rise
-    ratio = np.quantile(width_px / np.maximum(rise_px, 1e-6), quantile)
-    if np.quantile(hips_px / np.maximum(spine_px, 1e-6), quantile) < FACING_SHARE * table_hips:
+    ratio = weighted_quantile(width_px / np.maximum(rise_px, 1e-6), key_weight, quantile)
+    if (weighted_quantile(hips_px / np.maximum(spine_px, 1e-6), hips_weight, quantile)
+            < FACING_SHARE * table_hips):
         # seen only from the side: the table's width over rise
         ratio = table_ratio
     width = float(np.clip(ratio, 0.5 * table_ratio, 2.0 * table_ratio)) * rise
@@ -114,7 +125,8 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     clip_wide = options.clip_depth_choice and options.p3p_seed
     p3p_seed = options.p3p_seed
     shaped = dict(table)
-    clavicle, shaped["shoulder_width"] = key_triangle_shape(xy, table, quantile)
+    clavicle, shaped["shoulder_width"] = key_triangle_shape(xy, table, quantile,
+                                                                   confidence)
     shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
     if clip_wide:
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, shaped,

@@ -3,6 +3,7 @@
     solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None) -> Skeleton3D
 
 Steps (each addition to the paper can be switched off in ``SolveOptions`` to measure it):
+0. (addition) torso points the tracker lost predicted from their neighbours (core.torso_repair);
 1. the focal length: given (CameraSpec) or estimated from the clip (core.focal_estimate);
 2. bone lengths: the subject's height times core.skeleton's proportions, then (addition)
    re-proportioned from the clip: a bone never projects longer than its length allows
@@ -31,6 +32,7 @@ from .errors import VidmocapError
 from .formats import Skeleton3D
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
 from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
+from .torso_repair import repair_torso
 
 # The joints beyond the key triangle, in groups whose near/far choices are decided together,
 # centre to fringe: (group name, [(joint, parent), ...]).
@@ -101,7 +103,9 @@ class SolveOptions:
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
     track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate,
-    weighted by confidence (smooth_tracks; 0: none).
+    weighted by confidence (smooth_tracks; 0: none); torso_repair: torso points the tracker
+    lost (too far from their neighbour, or an upside-down key triangle) predicted from their
+    neighbours before everything else (core.torso_repair).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True
@@ -118,6 +122,7 @@ class SolveOptions:
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
+    torso_repair: bool = True
 
 
 def check_tracks(tracks):
@@ -346,6 +351,8 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     xy = np.asarray(tracks.xy, dtype=np.float64)
     check_key_triangle(xy[0, KEY_INDEX], int(tracks.frames[0]))
     confidence = np.clip(np.asarray(tracks.confidence, dtype=np.float64), 0.0, 1.0)
+    if options.torso_repair:
+        xy = repair_torso(xy, confidence)
     principal_point = camera.principal_point_px(tracks.image_size)
     focal_px = camera.focal_in_pixels(tracks.image_size)
     focal_info = {"focal_px": focal_px, "source": "given"}
