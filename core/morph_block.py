@@ -341,9 +341,13 @@ class BlockModel:
         self.adapted = ((1.0 - rate) * self.adapted + rate * sample).astype(np.float32)
         self._stack_templates()
 
-    def reset_adapted(self, sample):
-        """Start the adapted template afresh from ``sample`` (an artist's keyframe)."""
+    def reset_adapted(self, sample, first_share=0.0):
+        """Start the adapted template afresh from ``sample`` (an artist's keyframe), and move
+        the first-frame template ``first_share`` (0..1) of the way to it."""
         self.adapted = sample.astype(np.float32).copy()
+        if first_share > 0.0:
+            self.first = ((1.0 - first_share) * self.first
+                          + first_share * self.adapted).astype(np.float32)
         self._stack_templates()
 
 

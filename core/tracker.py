@@ -19,7 +19,8 @@ Artist corrections (keyframes, any subset of joints on later frames) are honoure
 keyframe the keyed joints are fixed and their children are tracked from them, the tracker's
 state restarts from there, and the difference between the corrected and the uncorrected frame
 is spread linearly over the frames since the previous keyframe, so the run meets the keyframe
-without a jump.
+without a jump. A keyed part's block there is authoritative (its adapted template, its length
+prior's reference, and, where the tracker had lost it, its frame-one template).
 
 Frames are streamed from ``source.frames(first, last)``; only the joint positions are kept.
 """
@@ -39,6 +40,8 @@ from .skeleton import JOINT_INDEX, JOINTS
 from .track_colour import ForegroundModel, body_mask
 from .track_flow import BodyFlow
 from .track_plan import PARTS, anatomical_length
+from .track_geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
+                             to_trunk, trunk_frame, unit)
 from .tracker_options import TrackerOptions
 
 HEAD_TOP = JOINT_INDEX["head_top"]
@@ -46,49 +49,6 @@ NECK = JOINT_INDEX["neck"]
 CHEST = JOINT_INDEX["chest"]
 PELVIS = JOINT_INDEX["pelvis"]
 MIDDLE_JOINTS = tuple(JOINT_INDEX[n] for n in ("elbow_l", "elbow_r", "knee_l", "knee_r"))
-
-
-def _unit(theta):
-    return np.array([np.cos(theta), np.sin(theta)])
-
-
-def _trunk_frame(neck, pelvis):
-    """Origin, axis u (neck -> pelvis), normal v and length of the trunk segment."""
-    axis = pelvis - neck
-    length = max(float(np.hypot(*axis)), 1e-6)
-    u = axis / length
-    return neck, u, np.array([-u[1], u[0]]), length
-
-
-def _to_trunk(point, frame):
-    origin, u, v, length = frame
-    d = point - origin
-    return np.array([d @ u, d @ v]) / length
-
-
-def _from_trunk(local, frame):
-    origin, u, v, length = frame
-    return origin + length * (local[0] * u + local[1] * v)
-
-
-def _box(work, offset):
-    """(x0, y0, x1, y1) frame pixels of a working crop (h, w, C) whose corner is at offset."""
-    h, w = work.shape[:2]
-    return offset[0], offset[1], offset[0] + w, offset[1] + h
-
-
-def _pixels_per_height(xy):
-    """Image pixels per unit of body height, from the marked frame's bone lengths.
-
-    Foreshortening only shortens a bone, so the upper quartile of the per-bone ratios is used.
-    """
-    pairs = [("head_top", "neck"), ("neck", "pelvis"), ("shoulder_l", "elbow_l"),
-             ("elbow_l", "wrist_l"), ("shoulder_r", "elbow_r"), ("elbow_r", "wrist_r"),
-             ("hip_l", "knee_l"), ("knee_l", "ankle_l"), ("hip_r", "knee_r"),
-             ("knee_r", "ankle_r")]
-    ratios = [np.hypot(*(xy[JOINT_INDEX[b]] - xy[JOINT_INDEX[a]])) / anatomical_length(a, b)
-              for a, b in pairs]
-    return float(np.percentile(ratios, 75))
 
 
 class _PartState:
@@ -130,6 +90,9 @@ class TrackingRun:
         if not 0.0 < self.options.flow_scale <= 1.0:
             raise VidmocapError(f"flow_scale {self.options.flow_scale}: expected above 0, "
                                 "at most 1")
+        if not 0.0 <= self.options.keyframe_template_share <= 1.0:
+            raise VidmocapError(f"keyframe_template_share "
+                                f"{self.options.keyframe_template_share}: expected 0 to 1")
         self.first, self.last = source.frame_range(markers.frame if first is None else first, last)
         if markers.frame != self.first:
             raise VidmocapError(f"markers are on frame {markers.frame}, but tracking starts on "
@@ -174,7 +137,7 @@ class TrackingRun:
     def _start(self, image):
         o = self.options
         xy = self.markers_xy
-        self.px_per_height = _pixels_per_height(xy)
+        self.px_per_height = pixels_per_height(xy)
         self.foreground = None
         if o.foreground_weight > 0:
             self.foreground = self._foreground_model(image, xy)
@@ -182,9 +145,9 @@ class TrackingRun:
         self.flow = None
         if o.flow_share > 0:
             self.flow = BodyFlow(scale=o.flow_scale)
-            self.flow.advance(image, _box(work, offset))
+            self.flow.advance(image, crop_box(work, offset))
         self.trunk_length0 = max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 1.0)
-        self.chest_local = _to_trunk(xy[CHEST], _trunk_frame(xy[NECK], xy[PELVIS]))
+        self.chest_local = to_trunk(xy[CHEST], trunk_frame(xy[NECK], xy[PELVIS]))
         self.parts = []
         self._parent_anchor = {JOINT_INDEX[p.tip]: JOINT_INDEX[p.anchor] for p in PARTS}
         for part in PARTS:
@@ -297,7 +260,7 @@ class TrackingRun:
         lo = state.part.min_length * state.length_px * scale
         hi = state.part.max_length * state.length_px * scale
         if length < 1e-6:
-            d, length = state.prev_length * _unit(state.prev_theta), state.prev_length
+            d, length = state.prev_length * unit(state.prev_theta), state.prev_length
         return anchor + d * (np.clip(length, lo * 1.05, hi * 0.95) / length)
 
     def _measure(self, work, offset, predictions, scale, fixed, flow_offsets=None):
@@ -328,19 +291,19 @@ class TrackingRun:
                     extra_cost=lambda pts, th, ln, prior=prior: prior(pts, th, ln))
                 theta, length = result.extra
                 pos[HEAD_TOP] = result.point + offset
-                pos[NECK] = pos[HEAD_TOP] + length * _unit(theta)
+                pos[NECK] = pos[HEAD_TOP] + length * unit(theta)
                 prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
             else:
                 anchor = (fixed[HEAD_TOP] if state.anchor == HEAD_TOP else pos[state.anchor])
                 if state.anchor == HEAD_TOP:
                     pos[HEAD_TOP] = anchor
-                    tip_pred = anchor + state.prev_length * _unit(state.prev_theta)
+                    tip_pred = anchor + state.prev_length * unit(state.prev_theta)
                 else:
                     tip_pred = anchor + pred
                 if state.tip in (JOINT_INDEX["shoulder_l"], JOINT_INDEX["shoulder_r"],
                                  JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]):
-                    tip_pred = _from_trunk(self._local_prev[state.tip],
-                                           _trunk_frame(pos[NECK], pos[PELVIS]))
+                    tip_pred = from_trunk(self._local_prev[state.tip],
+                                           trunk_frame(pos[NECK], pos[PELVIS]))
                 tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
                 fold = self._fold_cost(state, anchor - offset, pos, offset)
                 prior = self._prior(state, tip_pred - offset, scale, typical, fold)
@@ -376,8 +339,8 @@ class TrackingRun:
                     and state.tip not in fixed):
                 self._refine_middle(work, offset, pos, blocks, priors, mid, state)
             if state.tip == PELVIS:
-                trunk = _trunk_frame(pos[NECK], pos[PELVIS])
-                pos[CHEST] = fixed.get(CHEST, _from_trunk(self.chest_local, trunk))
+                trunk = trunk_frame(pos[NECK], pos[PELVIS])
+                pos[CHEST] = fixed.get(CHEST, from_trunk(self.chest_local, trunk))
         return pos, dvals, blocks
 
     def _refine_middle(self, work, offset, pos, blocks, priors, mid, lower_state):
@@ -406,7 +369,7 @@ class TrackingRun:
         """Each anchored part's tip offset from its anchor on the previous frame (prev: (16, 2)
         pixels), carried to this frame by the optical flow of the part's block: {tip: (2,)
         pixels}; None when the flow is off or has no field for this frame."""
-        if self.flow is None or not self.flow.advance(image, _box(work, offset)):
+        if self.flow is None or not self.flow.advance(image, crop_box(work, offset)):
             return None
         parts = [state for state in self.parts if state.anchor != HEAD_TOP]
         anchors = np.array([prev[state.anchor] for state in parts])
@@ -429,8 +392,8 @@ class TrackingRun:
         prev = self.xy[-1]
         work, offset = self._working_image(image, prev)
         scale = self._body_scale(prev)
-        prev_trunk = _trunk_frame(prev[NECK], prev[PELVIS])
-        self._local_prev = {j: _to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
+        prev_trunk = trunk_frame(prev[NECK], prev[PELVIS])
+        self._local_prev = {j: to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
         predictions = self._predictions()
         flow_offsets = self._flow_offsets(image, work, offset, prev, scale)
         pos, dvals, blocks = self._measure(work, offset, predictions, scale, {}, flow_offsets)
@@ -440,6 +403,7 @@ class TrackingRun:
             corrected, _d, blocks = self._measure(work, offset, predictions, scale, fixed,
                                                   flow_offsets)
             self._spread_residual(corrected - pos)
+            miss = np.hypot(*(corrected - pos).T)
             pos = corrected
             keyed[list(fixed)] = True
         conf = np.ones(len(JOINTS))
@@ -461,7 +425,8 @@ class TrackingRun:
                 sample = sample_block(work, anchor - offset, theta, length, width,
                                       state.model.shape)
                 if keyed[j]:
-                    state.model.reset_adapted(sample)
+                    self._take_keyed_appearance(state, sample, length, miss[j],
+                                                self._body_scale(pos))
                 else:
                     state.model.adapt(sample, o.adapt_rate)
                     state.recent_d.append(d)
@@ -470,6 +435,23 @@ class TrackingRun:
         conf[CHEST] = conf[PELVIS]
         conf[keyed] = 1.0
         self._append(number, pos, conf, keyed)
+
+    def _take_keyed_appearance(self, state, sample, length, miss, keyed_scale):
+        """A keyed part's block on its keyframe is authoritative.
+
+        sample: (rows, cols, C) float32, the block on the keyframe; length: its anchor-to-tip
+        length, px; miss: how far (px) the tracker's own tip was from the key; keyed_scale: the
+        keyed pose's body scale. The adapted template restarts from the sample; the length
+        prior's reference becomes the keyed length (over the body scale); and when the tracker
+        had lost the joint (miss over ``keyframe_lost_ratio`` x the part's length) the
+        frame-one template, which failed, moves ``keyframe_template_share`` of the way to the
+        sample. A joint the tracker still held keeps its frame-one template (the anchor
+        against drift; the keyed frame may show it partly covered).
+        """
+        o = self.options
+        lost = miss > o.keyframe_lost_ratio * state.length_px * keyed_scale
+        state.model.reset_adapted(sample, first_share=o.keyframe_template_share if lost else 0.0)
+        state.marked_length = max(length / keyed_scale, 1.0)
 
     def _body_scale(self, prev):
         """The body's image scale against the marked frame (moving to or from the camera):
@@ -515,33 +497,6 @@ class TrackingRun:
                                         self.options.reliable_ratio, self.options.max_gap)
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
-
-
-def interpolate_unreliable(xy, confidence, keyed, reliable_ratio, max_gap):
-    """Section 3.2: runs of at most ``max_gap`` unreliable frames between two reliable ones are
-    replaced by the linear interpolation of the reliable neighbours.
-
-    xy: (F, J, 2); confidence: (F, J); keyed: (F, J) bool (always reliable). Returns a new xy.
-    """
-    out = xy.copy()
-    reliable = (confidence >= reliable_ratio) | keyed
-    n = len(xy)
-    for j in range(xy.shape[1]):
-        f = 0
-        while f < n:
-            if reliable[f, j]:
-                f += 1
-                continue
-            start = f
-            while f < n and not reliable[f, j]:
-                f += 1
-            before, after = start - 1, f
-            if before < 0 or after >= n or after - start > max_gap:
-                continue
-            t = (np.arange(start, after) - before) / (after - before)
-            out[start:after, j] = ((1 - t)[:, None] * xy[before, j]
-                                   + t[:, None] * xy[after, j])
-    return out
 
 
 def track_clip(source, markers, *, first=None, last=None, keyframes=None, options=None,

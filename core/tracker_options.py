@@ -40,7 +40,11 @@ class TrackerOptions:
     flow_scale: the optical flow runs on grey frames downscaled by this factor;
     fold_weight: prior cost (x typical D) of a block folded flat onto its parent block, for
         parts with a fold limit (``track_plan.Part.min_fold_deg``: the shins), squared hinge
-        below the limit (``limb_fold.fold_hinge``); 0 switches it off.
+        below the limit (``limb_fold.fold_hinge``); 0 switches it off;
+    keyframe_template_share: on a keyframe, how far (0..1) the frame-one template of a keyed
+        part the tracker had lost moves to the keyframe's block (its appearance there);
+    keyframe_lost_ratio: a keyed part counts as lost when the tracker's own tip was more than
+        this many part lengths from the key.
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5
@@ -67,3 +71,5 @@ class TrackerOptions:
     flow_share: float = 0.5
     flow_scale: float = 0.5
     fold_weight: float = 2.0
+    keyframe_template_share: float = 1.0
+    keyframe_lost_ratio: float = 0.5

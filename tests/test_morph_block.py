@@ -168,6 +168,23 @@ def test_block_model_matches_equations_3_to_5(rng):
     np.testing.assert_allclose(model.difference(samples), expected, rtol=1e-4)
 
 
+def test_keyframe_reset_moves_the_first_template_by_its_share(rng):
+    """reset_adapted: the adapted template becomes the keyframe's sample, the first-frame
+    template moves first_share of the way to it, and D follows both new templates."""
+    shape = BlockShape(rows=6, cols=4, centre_weight=2.0, margin_weight=1.0)
+    first = rng.uniform(0, 255, (6, 4, 3)).astype(np.float32)
+    sample = rng.uniform(0, 255, (6, 4, 3)).astype(np.float32)
+    model = BlockModel(shape, first, anchor_share=0.5)
+    model.reset_adapted(sample, first_share=0.25)
+    np.testing.assert_allclose(model.adapted, sample)
+    np.testing.assert_allclose(model.first, 0.75 * first + 0.25 * sample, rtol=1e-6)
+    kept = BlockModel(shape, first, anchor_share=0.5)
+    kept.reset_adapted(sample)
+    np.testing.assert_allclose(kept.first, first)
+    model.reset_adapted(sample, first_share=1.0)
+    assert model.difference(sample[None])[0] < 1e-4
+
+
 def test_block_model_with_a_foreground_channel_matches_the_reference(rng):
     """4 channels (colours + p_fg): D of the colours (zero-mean share, both templates) plus the
     hinged background share of the middle line, against the formulas written out."""

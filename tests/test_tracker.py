@@ -36,11 +36,12 @@ THICKNESS = {"spine": 34, "head": 26, "neck": 14, "clavicle_l": 10, "clavicle_r"
              "hip_l": 12, "hip_r": 12}
 
 
-def pose(frame):
-    """Joint positions (16, 2) on 1-based ``frame``: the body drifts right, the left arm swings."""
+def pose(frame, swing_deg=-3.0):
+    """Joint positions (16, 2) on 1-based ``frame``: the body drifts right, the left arm swings
+    ``swing_deg`` per frame about the shoulder (negative: outwards, away from the torso)."""
     xy = np.array([REST[n] for n in JOINTS], np.float64)
     xy[:, 0] += 1.5 * (frame - 1)
-    angle = np.radians(-3.0 * (frame - 1))  # outwards, away from the torso
+    angle = np.radians(swing_deg * (frame - 1))
     rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     sh = xy[JOINT_INDEX["shoulder_l"]].copy()
     for name in ("elbow_l", "wrist_l"):
@@ -48,18 +49,18 @@ def pose(frame):
     return xy
 
 
-def render(xy, rng, background, occluder=None):
+def render(xy, rng, background, occluder=None, colours=COLOURS):
     image = background.copy()
     ends = {bone: (head, tail) for bone, head, tail in BONES}
     corners = [xy[JOINT_INDEX[n]] + d for n, d in
                (("shoulder_l", (6, -4)), ("hip_l", (6, 8)), ("hip_r", (-6, 8)),
                 ("shoulder_r", (-6, -4)))]
-    cv2.fillConvexPoly(image, np.round(corners).astype(np.int32), COLOURS["spine"], cv2.LINE_AA)
+    cv2.fillConvexPoly(image, np.round(corners).astype(np.int32), colours["spine"], cv2.LINE_AA)
     for bone in DRAW_ORDER:
         head, tail = ends[bone]
         a, b = xy[JOINT_INDEX[head]], xy[JOINT_INDEX[tail]]
         cv2.line(image, tuple(np.round(a).astype(int)), tuple(np.round(b).astype(int)),
-                 COLOURS[bone], THICKNESS.get(bone, 12), cv2.LINE_AA)
+                 colours[bone], THICKNESS.get(bone, 12), cv2.LINE_AA)
     if occluder is not None:
         x, y, w, h = occluder
         cv2.rectangle(image, (x, y), (x + w, y + h), (128, 128, 128), -1)
@@ -157,6 +158,39 @@ def test_keyframe_correction_is_met_without_a_jump(rng):
     assert steps[-1] < 6.0 and steps.max() < 8.0, np.round(steps, 1)
     # the correction carries on: after the keyframe the wrist follows the truth
     assert np.max(errors(tracks)[row:, wrist]) < 4.0
+
+
+class SleevedArmSource(SyntheticSource):
+    """The figure with its left arm swinging in towards the torso (3 deg/frame), the arm
+    covered on frame 1 by a sleeve of the torso's colour: its frame-one appearance is wrong."""
+
+    def frames(self, first=None, last=None):
+        first, last = self.frame_range(first, last)
+        sleeved = dict(COLOURS, upper_arm_l=COLOURS["spine"], forearm_l=COLOURS["spine"])
+        for number in range(first, last + 1):
+            yield number, render(pose(number, 3.0), self.rng, self.background,
+                                 colours=sleeved if number == 1 else COLOURS)
+
+
+def test_keyed_limb_with_a_wrong_first_appearance_is_held(rng):
+    key_frame = 7
+    keyframes = {key_frame: {name: tuple(pose(key_frame, 3.0)[JOINT_INDEX[name]])
+                             for name in ("elbow_l", "wrist_l")}}
+    arm = [JOINT_INDEX["elbow_l"], JOINT_INDEX["wrist_l"]]
+    seed = int(rng.integers(1 << 30))
+    after = {}
+    for options in (TrackerOptions(keyframe_template_share=0.0), TrackerOptions()):
+        source = SleevedArmSource(np.random.default_rng(seed), count=16)
+        tracks = track_clip(source, markers_for(xy=pose(1, 3.0)), keyframes=keyframes,
+                            options=options)
+        truth = np.array([pose(f, 3.0) for f in tracks.frames])
+        err = np.hypot(*(tracks.xy - truth).transpose(2, 0, 1))
+        after[options.keyframe_template_share] = err[key_frame - 1:, arm]
+    # the frame-one template (the torso-coloured sleeve) kept at half the cost pulls the arm
+    # onto the torso a few frames after the keyframe (measured on 3 seeds: 10-20 px off) ...
+    assert after[0.0].max() > 8.0, np.round(after[0.0], 1)
+    # ... the keyframe's own appearance replacing it holds the arm (measured: within 5 px)
+    assert after[1.0].max() < 7.0, np.round(after[1.0], 1)
 
 
 def test_tracking_run_steps_and_partial_result(rng):
