@@ -20,12 +20,13 @@ score.py and the command line can be checked against the numbers printed here.
 """
 
 import argparse
-import json
 import os
 import sys
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
+
+from benchmarks import tracker_cases  # noqa: E402
 
 
 def keyframes_document(case, keys):
@@ -115,36 +116,21 @@ def run_case(case, source, options, every, rounds, target):
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="benchmarks/corrections.py",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--clips", default=os.path.join(os.path.dirname(REPO), "shared", "bench",
-                                                        "clips"))
-    parser.add_argument("--only", help="comma-separated case names (default: every case)")
+    tracker_cases.add_arguments(parser)
     parser.add_argument("--every", default="30,15", help="keyframe spacings N, comma-separated")
     parser.add_argument("--rounds", type=int, default=12, help="the reviewing artist's cap")
     parser.add_argument("--target", type=float, default=0.95, help="pck20 the artist aims for")
-    parser.add_argument("--options", default="{}", help="TrackerOptions fields as JSON")
     parser.add_argument("--write", help="folder for each case's keyframes and tracks")
-    parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)))
     args = parser.parse_args(argv)
-    os.sched_setaffinity(0, {args.cpu})
-    os.environ["OMP_NUM_THREADS"] = "1"
-    import cv2
+    tracker_cases.pin(args)
     import numpy as np
-    cv2.setNumThreads(1)
 
-    from benchmarks.cases import find_cases, load_case
-    from benchmarks.sources import DecodedClip
     from core.formats import write_json, write_tracks
-    from core.tracker import TrackerOptions, track_clip
+    from core.tracker import track_clip
 
-    options = TrackerOptions(**json.loads(args.options))
     every = [int(n) for n in args.every.split(",") if n.strip()]
-    wanted = set(args.only.split(",")) if args.only else None
     summary = []
-    for folder in find_cases(args.clips):
-        case = load_case(folder)
-        if wanted and case.name not in wanted:
-            continue
-        source = DecodedClip(case.clip_path)
+    for case, source, options in tracker_cases.selected_cases(args):
         out = run_case(case, source, options, every, args.rounds, args.target)
         p0, l0 = out["none"]
         cells = [f"none {p0:.3f} / {l0:.3f}"]

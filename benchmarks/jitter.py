@@ -13,12 +13,13 @@ once; the process pins itself to one CPU (the last one by default) and OpenCV to
 """
 
 import argparse
-import json
 import os
 import sys
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
+
+from benchmarks import tracker_cases  # noqa: E402
 
 
 def jittered_scores(case, source, options, seeds, sigma):
@@ -45,33 +46,16 @@ def jittered_scores(case, source, options, seeds, sigma):
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="benchmarks/jitter.py",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--clips", default=os.path.join(os.path.dirname(REPO), "shared", "bench",
-                                                        "clips"))
-    parser.add_argument("--only", help="comma-separated case names (default: every case)")
+    tracker_cases.add_arguments(parser)
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--sigma", type=float, default=1.0, help="marker noise, pixels")
-    parser.add_argument("--options", default="{}", help="TrackerOptions fields as JSON")
-    parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)))
     args = parser.parse_args(argv)
-    os.sched_setaffinity(0, {args.cpu})
-    os.environ["OMP_NUM_THREADS"] = "1"
-    import cv2
+    tracker_cases.pin(args)
     import numpy as np
-    cv2.setNumThreads(1)
 
-    from benchmarks.cases import find_cases, load_case
-    from benchmarks.sources import DecodedClip
-    from core.tracker import TrackerOptions
-
-    options = TrackerOptions(**json.loads(args.options))
-    wanted = set(args.only.split(",")) if args.only else None
     means = []
-    for folder in find_cases(args.clips):
-        case = load_case(folder)
-        if wanted and case.name not in wanted:
-            continue
-        pck20, lost = jittered_scores(case, DecodedClip(case.clip_path), options, args.seeds,
-                                      args.sigma)
+    for case, source, options in tracker_cases.selected_cases(args):
+        pck20, lost = jittered_scores(case, source, options, args.seeds, args.sigma)
         means.append((pck20.mean(), lost.mean()))
         print(f"{case.name:16s} pck20 {pck20.mean():.3f} lost {lost.mean():.3f}   seeds: "
               + " ".join(f"{v:.3f}" for v in pck20), flush=True)
