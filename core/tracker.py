@@ -85,14 +85,6 @@ class TrackingRun:
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
         self.source = source
         self.options = options or TrackerOptions()
-        if not 0.0 <= self.options.flow_share <= 1.0:
-            raise VidmocapError(f"flow_share {self.options.flow_share}: expected 0 to 1")
-        if not 0.0 < self.options.flow_scale <= 1.0:
-            raise VidmocapError(f"flow_scale {self.options.flow_scale}: expected above 0, "
-                                "at most 1")
-        if not 0.0 <= self.options.keyframe_template_share <= 1.0:
-            raise VidmocapError(f"keyframe_template_share "
-                                f"{self.options.keyframe_template_share}: expected 0 to 1")
         self.first, self.last = source.frame_range(markers.frame if first is None else first, last)
         if markers.frame != self.first:
             raise VidmocapError(f"markers are on frame {markers.frame}, but tracking starts on "

@@ -6,6 +6,8 @@ addition buys and what was measured on which clips.
 
 from dataclasses import dataclass
 
+from .errors import VidmocapError
+
 
 @dataclass
 class TrackerOptions:
@@ -73,3 +75,13 @@ class TrackerOptions:
     fold_weight: float = 2.0
     keyframe_template_share: float = 1.0
     keyframe_lost_ratio: float = 0.5
+
+    def __post_init__(self):
+        """Raise VidmocapError for a share or scale outside its range."""
+        if not 0.0 <= self.flow_share <= 1.0:
+            raise VidmocapError(f"flow_share {self.flow_share}: expected 0 to 1")
+        if not 0.0 < self.flow_scale <= 1.0:
+            raise VidmocapError(f"flow_scale {self.flow_scale}: expected above 0, at most 1")
+        if not 0.0 <= self.keyframe_template_share <= 1.0:
+            raise VidmocapError(f"keyframe_template_share {self.keyframe_template_share}: "
+                                "expected 0 to 1")
