@@ -56,9 +56,9 @@ def true_lengths(truth):
     return lengths
 
 
-def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, truth, oracle):
+def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, truth, oracle, fps):
     """core.reconstruct._joints_from_key with the groups in ``oracle`` taking the candidate
-    closest to the truth: (F, 16, 3) m."""
+    closest to the truth, at ``fps`` frames per second: (F, 16, 3) m."""
     frames = len(xy)
     xyz = np.empty((frames, 16, 3))
     xyz[:, KEY_INDEX] = key
@@ -81,10 +81,10 @@ def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, tr
             weight = confidence[:, [JOINT_INDEX[j] for j, _p in chain]].mean(axis=1)
             unary = weight[:, None] * (_group_unary(name, states, known, left, up)
                                        + shortfall / IN_PLANE_SHORTFALL ** 2)
-            step = group_step_cost(name, states, joint_rays, known, weight)
+            step = group_step_cost(name, states, joint_rays, known, weight, fps=fps)
             path, _cost = depth_choice.viterbi_second_order(
-                states, unary, accel_sigma_m=SolveOptions().accel_sigma_m, origin=anchor,
-                step_cost=step)
+                states, unary, accel_sigma_m=SolveOptions().accel_sigma_m_per_s2 / fps ** 2,
+                origin=anchor, step_cost=step)
         chosen = states[np.arange(frames), path]
         for k, (joint, _parent) in enumerate(chain):
             known[joint] = xyz[:, JOINT_INDEX[joint]] = chosen[:, k]
@@ -99,7 +99,7 @@ def solve_with_truth(case, parts):
     focal_px = CameraSpec(focal_px=case.camera["focal_px"]).focal_in_pixels(tracks.image_size)
     principal_point = CameraSpec().principal_point_px(tracks.image_size)
     xy, confidence = tracks.xy, tracks.confidence
-    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_frames)
+    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     if "lengths" in parts:
         lengths = true_lengths(truth)
     else:
@@ -116,10 +116,11 @@ def solve_with_truth(case, parts):
         elif part.startswith("choice:"):
             oracle.update(part.split(":", 1)[1].split(","))
     xyz = centre_to_fringe(key, smooth_xy, confidence, focal_px, principal_point, lengths, truth,
-                           oracle)
+                           oracle, tracks.fps)
     before = score_3d(xyz, truth)
     xyz, _lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
-                                height_m=height, max_evaluations=options.refine_max_evaluations)
+                                height_m=height, max_evaluations=options.refine_max_evaluations,
+                                fps=tracks.fps)
     after = score_3d(xyz, truth)
     return ((before["mpjpe_mm"], before["pa_mpjpe_mm"]), (after["mpjpe_mm"], after["pa_mpjpe_mm"]))
 

@@ -58,7 +58,7 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, 
                              fps=fps)
     xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                height_m=height_m, free_lengths=True,
-                               max_evaluations=REFINE_EVALUATIONS, loss=REFINE_LOSS)
+                               max_evaluations=REFINE_EVALUATIONS, loss=REFINE_LOSS, fps=fps)
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m, False)
     residual = problem.residuals(xyz.ravel())
     return float(np.sum(residual[problem.n_reproj:problem.n_reproj + problem.n_bone] ** 2))

@@ -91,7 +91,8 @@ class SolveOptions:
     (depth_choice.group_states), costing its length shortfall over IN_PLANE_SHORTFALL;
     refine: the least-squares refinement over the clip; refine_lengths: let it adjust the bone
     lengths (the standing height stays fixed); length_quantile: share of frames a bone's
-    projection bound must cover; accel_sigma_m: the depth choice's acceleration scale (m/frame^2);
+    projection bound must cover; accel_sigma_m_per_s2: the depth choice's acceleration scale (m/s^2; 27 is 3 cm per frame^2 at
+    30 fps);
     leg_abduction_limit: the depth choice's cost for a leg (hip to ankle) swung outwards by more
     than asin(LEG_ABDUCTION) (else only the limits towards the midline); knee_hinge_limit: the
     depth choice's cost for a shin out of the knee's hinge plane by more than
@@ -102,7 +103,7 @@ class SolveOptions:
     (group_step_cost);
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
-    track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate,
+    track_sigma_s: Gaussian smoothing (seconds) of the 2D tracks before the first estimate,
     weighted by confidence (smooth_tracks; 0: none); torso_repair: torso points the tracker
     lost (too far from their neighbour, or an upside-down key triangle) predicted from their
     neighbours before everything else (core.torso_repair).
@@ -114,14 +115,14 @@ class SolveOptions:
     refine: bool = True
     refine_lengths: bool = True
     length_quantile: float = 0.95
-    accel_sigma_m: float = 0.03
+    accel_sigma_m_per_s2: float = 27.0
     leg_abduction_limit: bool = True
     knee_hinge_limit: bool = True
     leg_jitter_cap: bool = True
     planted_feet: bool = True
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100
-    track_sigma_frames: float = 1.5
+    track_sigma_s: float = 0.05
     torso_repair: bool = True
 
 
@@ -293,8 +294,10 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
                 + shortfall / IN_PLANE_SHORTFALL ** 2)
             step = group_step_cost(name, states, joint_rays, known, weight,
                                    planted_feet=options.planted_feet, fps=fps)
+            # an acceleration a over one frame of dt = 1 / fps moves a joint by a dt^2
+            accel_sigma_m = options.accel_sigma_m_per_s2 / fps ** 2
             path, cost = depth_choice.viterbi_second_order(states, unary,
-                                                           accel_sigma_m=options.accel_sigma_m,
+                                                           accel_sigma_m=accel_sigma_m,
                                                            origin=anchor, step_cost=step)
             total += cost
         else:
@@ -363,7 +366,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
                                               fps=tracks.fps)
     report(1, 4, "bone lengths")
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
-    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_frames)
+    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     table = table_lengths(height_m)
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
                                  height_m, options=options,
@@ -377,7 +380,8 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
         report(3, 4, "refining over the clip")
         xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                    height_m=height_m, free_lengths=options.refine_lengths,
-                                   max_evaluations=options.refine_max_evaluations)
+                                   max_evaluations=options.refine_max_evaluations,
+                                   fps=tracks.fps)
         check_in_front(xyz, tracks.frames)
     report(4, 4, "done")
     extra = {"world": world_frame(xyz, height_m=height_m),

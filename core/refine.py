@@ -5,7 +5,8 @@ log-scale per bone (left and right share theirs). Residuals, each divided by its
 - reprojection  sqrt(c) (project(X) - xy) / SIGMA_PX        (c: the track's confidence)
 - bone length   (|X_head - X_tail| - L_bone) / SIGMA_LENGTH_M  on every frame, for the 15 bones
                 and the key triangle's shoulder-to-shoulder side
-- smooth motion (X[t+1] - 2 X[t] + X[t-1]) / SIGMA_ACCEL_M      every joint and coordinate
+- smooth motion (X[t+1] - 2 X[t] + X[t-1]) / (SIGMA_ACCEL_M_PER_S2 dt^2)  every joint and
+                coordinate (dt = 1 / fps: an acceleration a moves a joint a dt^2 in a frame)
 - lengths       log(L / L_start) / SIGMA_PROPORTION per bone, and the standing height they add up
                 to minus the subject's height, / SIGMA_STATURE_M (fixes the scale)
 The reprojection residuals go through a Cauchy loss (a track beyond a few ROBUST_SCALE, such as
@@ -24,7 +25,8 @@ from .skeleton import BONES, JOINT_INDEX, JOINTS
 
 SIGMA_PX = 2.0
 SIGMA_LENGTH_M = 0.005
-SIGMA_ACCEL_M = 0.03
+# 3 cm per frame^2 at 30 fps
+SIGMA_ACCEL_M_PER_S2 = 27.0
 SIGMA_PROPORTION = 0.15
 SIGMA_STATURE_M = 0.002
 # reprojection residuals (in units of SIGMA_PX) beyond which the Cauchy loss lets go
@@ -65,11 +67,13 @@ def cauchy_residual(r, scale):
 
 class ClipProblem:
     """Residuals and their sparse Jacobian for F frames; see the module docstring.
-    robust_reprojection: the Cauchy transform of the reprojection residuals (else plain)."""
+    robust_reprojection: the Cauchy transform of the reprojection residuals (else plain);
+    fps: the clip's frame rate (frames per second)."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
-                 free_lengths, robust_reprojection=True):
+                 free_lengths, robust_reprojection=True, fps=30.0):
         self.robust_reprojection = robust_reprojection
+        self.accel_sigma_m = SIGMA_ACCEL_M_PER_S2 / fps ** 2
         self.frames = len(xy)
         self.xy = xy
         self.weight = np.sqrt(np.clip(confidence, 0.0, 1.0)) / SIGMA_PX
@@ -154,7 +158,7 @@ class ClipProblem:
         vec = xyz[:, BONE_HEAD] - xyz[:, BONE_TAIL]
         bone = (np.linalg.norm(vec, axis=2) - lengths) / SIGMA_LENGTH_M
         # second differences X[t+1] - 2 X[t] + X[t-1]
-        accel = (xyz[2:] - 2.0 * xyz[1:-1] + xyz[:-2]) / SIGMA_ACCEL_M
+        accel = (xyz[2:] - 2.0 * xyz[1:-1] + xyz[:-2]) / self.accel_sigma_m
         parts = [reproj.ravel(), bone.ravel(), accel.ravel()]
         if self.free_lengths:
             log_scale = params[self.n_points:]
@@ -184,7 +188,7 @@ class ClipProblem:
         values += [unit[:, 0], unit[:, 1], unit[:, 2], -unit[:, 0], -unit[:, 1], -unit[:, 2]]
         if self.free_lengths:
             values.append(-lengths[self.tb[:, 1]] / SIGMA_LENGTH_M)
-        ones = np.full(self.n_accel, 1.0 / SIGMA_ACCEL_M)
+        ones = np.full(self.n_accel, 1.0 / self.accel_sigma_m)
         values += [ones, -2.0 * ones, ones]
         if self.free_lengths:
             values.append(np.full(len(_UNIQUE), 1.0 / SIGMA_PROPORTION))
@@ -197,8 +201,9 @@ class ClipProblem:
 
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
-                free_lengths=True, max_evaluations=30, loss="cauchy reprojection"):
-    """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16).
+                free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0):
+    """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
+    ``fps`` frames per second.
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
     docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
@@ -206,7 +211,7 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     """
     robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
-                          free_lengths, robust_reprojection=robust)
+                          free_lengths, robust_reprojection=robust, fps=fps)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M

@@ -44,7 +44,7 @@ def test_the_legs_jitter_cap_keeps_a_runners_legs_long():
     true_ratio = (length("hip_l", "knee_l") + length("knee_l", "ankle_l")) / length("pelvis",
                                                                                     "chest")
     # the bounds on the lightly smoothed tracks, as core.reconstruct.solve measures them
-    smooth = gaussian_filter1d(xy, SolveOptions().track_sigma_frames, axis=0, mode="nearest")
+    smooth = gaussian_filter1d(xy, SolveOptions().track_sigma_s * 30.0, axis=0, mode="nearest")
     ratios = []
     for noise in (raw, capped):
         lengths = clip_bone_lengths(smooth, np.ones((90, 16)), focal, centre, table_lengths(1.7),
