@@ -18,6 +18,7 @@ from .calibrate import table_shoulder_width
 from .camera import pixel_rays
 from .key_triangle import KEY_INDEX, choose_key_triangles, track_key_triangle
 from .skeleton import BONES, JOINT_INDEX, bone_lengths
+from .torso_pose import choose_torso_axes
 
 # Bones whose lengths make up the standing height (head top to ankle), and the rest of the
 # height as fractions of it (core.skeleton.REST_POSE_UNIT): ankle above the floor 0.039,
@@ -118,7 +119,8 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     the table's), left and right alike; everything, the key triangle included, is then scaled
     to the standing height ``height_m`` (a uniform scale of the triangle scales every depth and
     bound alike, so one pass is exact). The key triangle
-    comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``), else
+    comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``; with
+    ``options.torso_pose`` following core.torso_pose.choose_torso_axes), else
     from track_key_triangle.
     """
     quantile = options.length_quantile
@@ -129,8 +131,11 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
                                                                    confidence)
     shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
     if clip_wide:
+        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, shaped)
+                      if options.torso_pose else None)
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, shaped,
-                                   frame_numbers=np.arange(1, len(xy) + 1))
+                                   frame_numbers=np.arange(1, len(xy) + 1),
+                                   torso_axes=torso_axes)
     else:
         key = track_key_triangle(xy, focal_px, principal_point, shaped, p3p_seed=p3p_seed)
     depth = key[:, 2, 2]  # the chest's depth

@@ -26,6 +26,9 @@ TURN_SIGMA_FRAMES = 2.0
 UPRIGHT_WEIGHT = 2.0
 FACING_WEIGHT = 10.0
 TURN_SIGMA_RAD = 0.1
+# with the torso's axes (core.torso_pose): the weight of a key-triangle pose turned away from
+# them, per unit of 1 - cos of the angle between the two (a pose turned 180 degrees costs 20)
+TORSO_WEIGHT = 10.0
 
 
 def track_key_triangle(xy, focal_px, principal_point, lengths, *, p3p_seed=True, frame_numbers=None,
@@ -131,13 +134,16 @@ def limb_facing_cost(xy, key, confidence):
     return cost
 
 
-def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, frame_numbers):
+def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, frame_numbers,
+                         torso_axes=None):
     """The key triangle on every frame chosen over the whole clip: (F, 3, 3) camera space m.
 
     Candidates per frame: every closed-form pose (solveP3P), or, on a frame without one, each
     of the previous frame's candidates carried over by eqs 10-11. Viterbi over them
-    (core.depth_choice) with per-frame costs: an upright body and limb_facing_cost, and the
-    second difference of the body's axes between frames; then smooth_key_triangles.
+    (core.depth_choice) with per-frame costs: an upright body and limb_facing_cost, with
+    ``torso_axes`` (F, 3, 3; rows left, up, forwards, core.torso_pose.choose_torso_axes) the
+    turn away from them (TORSO_WEIGHT), and the second difference of the body's axes between
+    frames; then smooth_key_triangles.
     """
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
                                lengths["shoulder_width"])
@@ -167,6 +173,12 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
         # upright: the body's up against the image's up (-y)
         unary[:, s] += UPRIGHT_WEIGHT * (1.0 + up[:, 1])
         unary[:, s] += FACING_WEIGHT * limb_facing_cost(xy, states[:, s], confidence)
+        if torso_axes is not None:
+            # the angle between two frames of axes: trace(A B^T) = 1 + 2 cos(angle)
+            left, up = body_axes(states[:, s])
+            own = np.stack([left, up, np.cross(left, up)], axis=1)
+            cosine = 0.5 * (np.einsum("fij,fij->f", own, torso_axes) - 1.0)
+            unary[:, s] += TORSO_WEIGHT * (1.0 - cosine)
     # continuity of the body's turn, not of the joints' positions: a small image triangle's
     # depth jitters by tens of centimetres from frame to frame, its turn much less
     axes = np.empty_like(states)

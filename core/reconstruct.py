@@ -32,6 +32,7 @@ from .errors import VidmocapError
 from .formats import Skeleton3D
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
 from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
+from .torso_pose import choose_torso_axes
 from .torso_repair import repair_torso
 
 # The joints beyond the key triangle, in groups whose near/far choices are decided together,
@@ -105,7 +106,9 @@ class SolveOptions:
     track_sigma_frames: Gaussian smoothing (frames) of the 2D tracks before the first estimate,
     weighted by confidence (smooth_tracks; 0: none); torso_repair: torso points the tracker
     lost (too far from their neighbour, or an upside-down key triangle) predicted from their
-    neighbours before everything else (core.torso_repair).
+    neighbours before everything else (core.torso_repair); torso_pose: with clip_depth_choice
+    (and p3p_seed), the key triangle's choice over the clip also follows the turn of a rigid
+    torso fitted to all seven torso points (core.torso_pose).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True
@@ -123,6 +126,7 @@ class SolveOptions:
     refine_max_evaluations: int = 100
     track_sigma_frames: float = 1.5
     torso_repair: bool = True
+    torso_pose: bool = True
 
 
 def check_tracks(tracks):
@@ -240,15 +244,17 @@ def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, op
     """Every joint on every frame before refinement: (F, 16, 3) camera space m.
 
     The key triangle: with ``options.clip_depth_choice`` (and ``p3p_seed``) chosen over the
-    clip (choose_key_triangles); else tracked by eqs 10-11 from the first frame, where with
+    clip (choose_key_triangles, with ``options.torso_pose`` following the torso's turn); else tracked by eqs 10-11 from the first frame, where with
     ``p3p_seed`` every first-frame pose is followed through the clip and the one whose skeleton
     costs least (body shape, joint limits, smooth motion) is kept, and without it the paper's
     single facing-body seed. fps: the clip's frame rate (frames per second).
     """
     numbers = frame_numbers if frame_numbers is not None else np.arange(1, len(xy) + 1)
     if options.clip_depth_choice and options.p3p_seed:
+        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, lengths)
+                      if options.torso_pose else None)
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, lengths,
-                                   frame_numbers=numbers)
+                                   frame_numbers=numbers, torso_axes=torso_axes)
         return _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths,
                                 options, fps=fps)[0]
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],

@@ -1,0 +1,65 @@
+"""core.torso_pose: the rigid torso's fit and its turn on a synthetic walk with a jumped point."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from core.bone_lengths import table_lengths
+from core.camera import project as project_points
+from core.key_triangle import KEY_INDEX, body_axes, choose_key_triangles
+from core.skeleton import JOINT_INDEX
+from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
+from core.torso_pose import choose_torso_axes, fit_torso_poses, torso_model
+
+FOCAL = 900.0
+SIZE = (960, 540)
+CENTRE = np.array([479.5, 269.5])
+
+
+def _angles_deg(axes, truth_axes):
+    """Per-frame angle (F,) degrees between two (F, 3, 3) stacks of axes (rows)."""
+    cosine = 0.5 * (np.einsum("fij,fij->f", axes, truth_axes) - 1.0)
+    return np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+
+
+def _axes_of(key):
+    left, up = body_axes(key)
+    return np.stack([left, up, np.cross(left, up)], axis=1)
+
+
+def test_the_fit_recovers_an_exact_pose():
+    model = torso_model(table_lengths(1.75))
+    rotation = Rotation.from_euler("xyz", [100.0, 10.0, 30.0], degrees=True).as_matrix()
+    translation = np.array([0.3, -0.1, 5.0])
+    xy = project_points(model @ rotation.T + translation, FOCAL, CENTRE)
+    start = Rotation.from_rotvec([0.1, -0.1, 0.05]).as_matrix() @ rotation
+    fitted, shift, cost = fit_torso_poses(xy[None], np.ones((1, 7)), np.array([5.0]), model,
+                                          FOCAL, CENTRE, start[None], translation[None] + 0.1)
+    assert Rotation.from_matrix(fitted[0] @ rotation.T).magnitude() < 1e-6
+    assert shift[0] == pytest.approx(translation, abs=1e-6)
+    assert cost[0] < 1e-9
+
+
+def test_a_jumped_shoulder_does_not_turn_the_torso(rng):
+    """A walk at 45 degrees whose right shoulder's track jumps 14 px (a third of the shoulder
+    line) up and out on frames 21-44 at confidence 0.9. Measured (angle to the true shoulders-
+    chest axes on the jumped frames, median / max): the torso's 6.4 / 9.3 degrees (1.8 median
+    over the clip), the key triangle's own choice 16.5 / 19.4."""
+    frames = 60
+    world = walk_motion(frames, fps=30.0, height_m=1.75, speed_mps=1.0, heading_deg=45.0, seed=3)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=FOCAL, image_size=SIZE)
+    truth = world_to_camera(world, camera)
+    xy = project(world, camera) + rng.normal(0.0, 0.5, (frames, 16, 2))
+    confidence = np.ones((frames, 16))
+    shoulder = JOINT_INDEX["shoulder_r"]
+    xy[20:44, shoulder] += [-10.0, -10.0]
+    confidence[20:44, shoulder] = 0.9
+    lengths = table_lengths(1.75)
+    torso = _angles_deg(choose_torso_axes(xy, confidence, FOCAL, CENTRE, lengths),
+                        _axes_of(truth[:, KEY_INDEX]))
+    key = choose_key_triangles(xy, confidence, FOCAL, CENTRE, lengths,
+                               frame_numbers=np.arange(1, frames + 1))
+    triangle = _angles_deg(_axes_of(key), _axes_of(truth[:, KEY_INDEX]))
+    assert np.median(torso[20:44]) < 10.0
+    assert torso[20:44].max() < 15.0
+    assert np.median(triangle[20:44]) > 2.0 * np.median(torso[20:44])
