@@ -50,7 +50,9 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, 
     from .reconstruct import reconstruct_joints
     from .refine import ClipProblem, refine_clip
 
-    options = dataclasses.replace(options, in_plane_choice=False)
+    # without the in-plane choice (docs/reconstruction.md, Method 7) and the torso pose (13
+    # candidates' worth of torso fits; the bench's focal estimates came out the same or better)
+    options = dataclasses.replace(options, in_plane_choice=False, torso_pose=False)
     table = table_lengths(height_m)
     lengths = clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m,
                                 options=options, noise_px=track_noise_px(xy))

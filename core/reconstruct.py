@@ -9,7 +9,9 @@ Steps (each addition to the paper can be switched off in ``SolveOptions`` to mea
    re-proportioned from the clip: a bone never projects longer than its length allows
    (core.bone_lengths);
 3. the key triangle: first frame by eqs 6-9 (core.calibrate), seeded by solveP3P (addition) or
-   by an upright body facing the camera (the paper); later frames by eqs 10-11;
+   by an upright body facing the camera (the paper); later frames by eqs 10-11, or (addition)
+   chosen over the clip, following the turn of a rigid torso fitted to all seven torso points
+   (core.torso_pose);
 4. every other joint centre to fringe by ray-sphere intersection, the near/far choice of each
    bone decided over the whole clip (addition; core.depth_choice), with a third choice, the
    bone across the view (addition), or frame by frame (the paper);

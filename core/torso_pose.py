@@ -187,6 +187,9 @@ def frame_candidates(xy, confidence, model, focal_px, principal_point):
                 owner.append(t)
                 starts_r.append(rotation)
                 starts_t.append(translation)
+    if not owner:
+        raise VidmocapError("no frame has a torso pose in front of the camera; check the focal "
+                            "length and the torso's tracks")
     owner = np.array(owner, dtype=np.int64)
     rotations, translations, costs = fit_torso_poses(
         xy_torso[owner], conf_torso[owner], scale[owner], model, focal_px, principal_point,

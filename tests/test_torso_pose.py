@@ -41,7 +41,7 @@ def test_the_fit_recovers_an_exact_pose():
 
 
 def test_a_jumped_shoulder_does_not_turn_the_torso(rng):
-    """A walk at 45 degrees whose right shoulder's track jumps 14 px (a third of the shoulder
+    """A walk at 45 degrees whose right shoulder's track jumps 14 px (0.4 of the 36 px shoulder
     line) up and out on frames 21-44 at confidence 0.9. Measured (angle to the true shoulders-
     chest axes on the jumped frames, median / max): the torso's 6.4 / 9.3 degrees (1.8 median
     over the clip), the key triangle's own choice 16.5 / 19.4."""
