@@ -33,7 +33,7 @@ from core.key_triangle import KEY_INDEX, body_axes, choose_key_triangles  # noqa
 from core.metrics import score_3d  # noqa: E402
 from core.bone_lengths import (clip_bone_lengths, length_jitter_px, symmetric,  # noqa: E402
                                table_lengths)
-from core.reconstruct import (AXES_SIGMA_FRAMES, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
+from core.reconstruct import (AXES_SIGMA_S, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
                               JOINT_GROUPS, SolveOptions, _group_unary,
                               group_step_cost, smooth_tracks)
 from core.refine import refine_clip  # noqa: E402
@@ -63,7 +63,7 @@ def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, tr
     xyz = np.empty((frames, 16, 3))
     xyz[:, KEY_INDEX] = key
     known = {name: key[:, k] for k, name in enumerate(KEY_TRIANGLE)}
-    left, up = body_axes(key, smooth_frames=AXES_SIGMA_FRAMES)
+    left, up = body_axes(key, smooth_frames=AXES_SIGMA_S * fps)
     rays = pixel_rays(xy, focal_px, principal_point)
     for name, chain in JOINT_GROUPS:
         joint_rays = {joint: rays[:, JOINT_INDEX[joint]] for joint, _p in chain}
@@ -105,10 +105,11 @@ def solve_with_truth(case, parts):
     else:
         lengths = clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point,
                                     table_lengths(height), height, options=options,
-                                    noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap))
+                                    noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
+                                    fps=tracks.fps)
     key = truth[:, KEY_INDEX] if "key" in parts else choose_key_triangles(
         smooth_xy, confidence, focal_px, principal_point, lengths,
-        frame_numbers=np.arange(1, len(xy) + 1))
+        frame_numbers=np.arange(1, len(xy) + 1), fps=tracks.fps)
     oracle = set()
     for part in parts:
         if part == "choice":

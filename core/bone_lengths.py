@@ -107,7 +107,7 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
 
 
 def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m, *, options,
-                      noise_px):
+                      noise_px, fps=30.0):
     """Bone lengths re-proportioned from the clip: {bone or "shoulder_width": m}.
 
     The key triangle's shape from key_triangle_shape. Then, with the triangle at that size,
@@ -121,7 +121,7 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     bound alike, so one pass is exact). The key triangle
     comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``; with
     ``options.torso_pose`` following core.torso_pose.choose_torso_axes), else
-    from track_key_triangle.
+    from track_key_triangle. fps: the clip's frame rate (frames per second).
     """
     quantile = options.length_quantile
     clip_wide = options.clip_depth_choice and options.p3p_seed
@@ -131,10 +131,11 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
                                                                    confidence)
     shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
     if clip_wide:
-        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, shaped)
+        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, shaped,
+                                        fps=fps)
                       if options.torso_pose else None)
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, shaped,
-                                   frame_numbers=np.arange(1, len(xy) + 1),
+                                   frame_numbers=np.arange(1, len(xy) + 1), fps=fps,
                                    torso_axes=torso_axes)
     else:
         key = track_key_triangle(xy, focal_px, principal_point, shaped, p3p_seed=p3p_seed)

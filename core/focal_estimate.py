@@ -55,7 +55,7 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, 
     options = dataclasses.replace(options, in_plane_choice=False, torso_pose=False)
     table = table_lengths(height_m)
     lengths = clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m,
-                                options=options, noise_px=track_noise_px(xy))
+                                options=options, noise_px=track_noise_px(xy), fps=fps)
     xyz = reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, options=options,
                              fps=fps)
     xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,

@@ -17,15 +17,16 @@ from .calibrate import (KEY_LINES, calibrate_first_frame, key_triangle_model, tr
 from .skeleton import JOINT_INDEX, KEY_TRIANGLE
 
 KEY_INDEX = [JOINT_INDEX[name] for name in KEY_TRIANGLE]
-# smoothing over frames of the key triangle's depth (median, Gaussian) and turn
-DEPTH_MEDIAN_FRAMES = 15
-DEPTH_SIGMA_FRAMES = 3.0
-TURN_SIGMA_FRAMES = 2.0
+# smoothing over time of the key triangle's depth (median, Gaussian) and turn, in seconds
+# (15, 3 and 2 frames at 30 fps)
+DEPTH_MEDIAN_S = 0.5
+DEPTH_SIGMA_S = 0.1
+TURN_SMOOTH_S = 2.0 / 30.0
 # key-triangle choice: weights of an upright body (per unit of 1 - cos) and of the limbs' 2D
-# bends, and the scale of the body axes' second difference (per frame^2)
+# bends, and the scale of the body axes' second difference, rad/s^2 (0.1 per frame^2 at 30 fps)
 UPRIGHT_WEIGHT = 2.0
 FACING_WEIGHT = 10.0
-TURN_SIGMA_RAD = 0.1
+TURN_SIGMA_RAD_PER_S2 = 90.0
 # with the torso's axes (core.torso_pose): the weight of a key-triangle pose turned away from
 # them, per unit of 1 - cos of the angle between the two (a pose turned 180 degrees costs 20)
 TORSO_WEIGHT = 10.0
@@ -82,15 +83,27 @@ def body_axes(key, smooth_frames=0.0):
     return left, up
 
 
-def smooth_key_triangles(key, model, chest_rays):
+def smooth_turns(rotations, fps):
+    """Rotations (F, 3, 3) turned smoothly over a clip at ``fps`` frames per second: a
+    Gaussian of TURN_SMOOTH_S on their quaternions. (F, 3, 3)."""
+    quaternions = Rotation.from_matrix(rotations).as_quat()
+    # one hemisphere, so that neighbouring quaternions average into neighbouring turns
+    for t in range(1, len(quaternions)):
+        if quaternions[t] @ quaternions[t - 1] < 0:
+            quaternions[t] = -quaternions[t]
+    quaternions = gaussian_filter1d(quaternions, TURN_SMOOTH_S * fps, axis=0, mode="nearest")
+    return Rotation.from_quat(quaternions).as_matrix()
+
+
+def smooth_key_triangles(key, model, chest_rays, fps):
     """The key triangle kept rigid and moved smoothly over the clip: (F, 3, 3) camera space m.
 
     A small image triangle gives a noisy pose (2 px on a 20 px shoulder line is 10 % of its
     depth and many degrees of its turn), while a body turns and moves slowly. Each frame's pose
     (R, chest) is fitted to its triangle (Kabsch, model (3, 3) in the body frame); the chest's
-    depth goes through a running median (DEPTH_MEDIAN_FRAMES) and a Gaussian
-    (DEPTH_SIGMA_FRAMES), the rotations through a Gaussian on their quaternions
-    (TURN_SIGMA_FRAMES); the chest stays on its pixel's ray (chest_rays (F, 3), z = 1).
+    depth goes through a running median (DEPTH_MEDIAN_S) and a Gaussian (DEPTH_SIGMA_S), the
+    rotations through smooth_turns; the chest stays on its pixel's ray (chest_rays (F, 3),
+    z = 1). fps: the clip's frame rate (frames per second).
     """
     frames = len(key)
     rotations = np.empty((frames, 3, 3))
@@ -98,15 +111,10 @@ def smooth_key_triangles(key, model, chest_rays):
     for t in range(frames):
         u, _s, vt = np.linalg.svd((key[t] - key[t].mean(axis=0)).T @ centred_model)
         rotations[t] = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
-    quaternions = Rotation.from_matrix(rotations).as_quat()
-    # one hemisphere, so that neighbouring quaternions average into neighbouring turns
-    for t in range(1, frames):
-        if quaternions[t] @ quaternions[t - 1] < 0:
-            quaternions[t] = -quaternions[t]
-    quaternions = gaussian_filter1d(quaternions, TURN_SIGMA_FRAMES, axis=0, mode="nearest")
-    rotations = Rotation.from_quat(quaternions).as_matrix()
-    depth = median_filter(key[:, 2, 2], size=min(DEPTH_MEDIAN_FRAMES, frames), mode="nearest")
-    depth = gaussian_filter1d(depth, DEPTH_SIGMA_FRAMES, mode="nearest")
+    rotations = smooth_turns(rotations, fps)
+    median_frames = min(max(1, round(DEPTH_MEDIAN_S * fps)), frames)
+    depth = median_filter(key[:, 2, 2], size=median_frames, mode="nearest")
+    depth = gaussian_filter1d(depth, DEPTH_SIGMA_S * fps, mode="nearest")
     chest = chest_rays * depth[:, None]
     return np.einsum("fij,kj->fki", rotations, model) + chest[:, None, :]
 
@@ -135,7 +143,7 @@ def limb_facing_cost(xy, key, confidence):
 
 
 def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, frame_numbers,
-                         torso_axes=None):
+                         fps=30.0, torso_axes=None):
     """The key triangle on every frame chosen over the whole clip: (F, 3, 3) camera space m.
 
     Candidates per frame: every closed-form pose (solveP3P), or, on a frame without one, each
@@ -143,7 +151,7 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
     (core.depth_choice) with per-frame costs: an upright body and limb_facing_cost, with
     ``torso_axes`` (F, 3, 3; rows left, up, forwards, core.torso_pose.choose_torso_axes) the
     turn away from them (TORSO_WEIGHT), and the second difference of the body's axes between
-    frames; then smooth_key_triangles.
+    frames; then smooth_key_triangles. fps: the clip's frame rate (frames per second).
     """
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
                                lengths["shoulder_width"])
@@ -185,7 +193,9 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
     for s in range(count):
         left, up = body_axes(states[:, s])
         axes[:, s] = np.stack([left, up, np.cross(left, up)], axis=1)
-    path, _cost = depth_choice.viterbi_second_order(axes, unary, accel_sigma_m=TURN_SIGMA_RAD)
+    # a turn's angular acceleration a over one frame of dt = 1 / fps turns the axes by a dt^2
+    path, _cost = depth_choice.viterbi_second_order(axes, unary,
+                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2)
     chest_rays = np.concatenate([(key_xy[:, 2] - principal_point) / focal_px,
                                  np.ones((len(xy), 1))], axis=1)
-    return smooth_key_triangles(states[np.arange(len(xy)), path], model, chest_rays)
+    return smooth_key_triangles(states[np.arange(len(xy)), path], model, chest_rays, fps)

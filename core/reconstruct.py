@@ -77,8 +77,9 @@ IN_PLANE_SHORTFALL = 0.03
 # rate; measured at 30 fps, 2 cm and 1 cm per frame)
 PLANTED_STILL_M_PER_S = 0.6
 PLANTED_DEPTH_SIGMA_M_PER_S = 0.3
-# smoothing over frames of the body's axes for the depth choice's priors
-AXES_SIGMA_FRAMES = 3.0
+# smoothing over time (seconds; 3 frames at 30 fps) of the body's axes for the depth choice's
+# priors
+AXES_SIGMA_S = 0.1
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
 BONE_BETWEEN = {frozenset((head, tail)): name for name, head, tail in BONES}
 
@@ -254,10 +255,11 @@ def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, op
     """
     numbers = frame_numbers if frame_numbers is not None else np.arange(1, len(xy) + 1)
     if options.clip_depth_choice and options.p3p_seed:
-        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, lengths)
+        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, lengths,
+                                        fps=fps)
                       if options.torso_pose else None)
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, lengths,
-                                   frame_numbers=numbers, torso_axes=torso_axes)
+                                   frame_numbers=numbers, fps=fps, torso_axes=torso_axes)
         return _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths,
                                 options, fps=fps)[0]
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
@@ -282,7 +284,7 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
     xyz = np.empty((frames, len(JOINTS), 3))
     xyz[:, KEY_INDEX] = key
     known = {name: key[:, k] for k, name in enumerate(KEY_TRIANGLE)}
-    left, up = body_axes(key, smooth_frames=AXES_SIGMA_FRAMES)
+    left, up = body_axes(key, smooth_frames=AXES_SIGMA_S * fps)
     rays = pixel_rays(xy, focal_px, principal_point)
     total = 0.0
     for name, chain in JOINT_GROUPS:
@@ -378,7 +380,8 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     table = table_lengths(height_m)
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
                                  height_m, options=options,
-                                 noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap))
+                                 noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
+                                 fps=tracks.fps)
                if options.clip_lengths else table)
     report(2, 4, "centre to fringe")
     xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,

@@ -3,7 +3,7 @@
     torso_model(lengths) -> (7, 3) m, TORSO_POINTS in the body frame
     fit_torso_poses(xy, confidence, scale, model, focal_px, principal_point, rotations,
                     translations) -> refined poses and their robust costs
-    choose_torso_axes(xy, confidence, focal_px, principal_point, lengths) -> (F, 3, 3), the
+    choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, fps) -> (F, 3, 3), the
         body's (left, up, forwards) on every frame from the torso's chosen poses
 
 The paper's key triangle (shoulders, chest; core.key_triangle) is a three-point pose: a few
@@ -29,15 +29,14 @@ x = R X + t.
 
 import cv2
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from . import depth_choice
 from .calibrate import key_triangle_model
 from .camera import intrinsic_matrix
 from .errors import VidmocapError
-from .key_triangle import (FACING_WEIGHT, TURN_SIGMA_FRAMES, TURN_SIGMA_RAD, UPRIGHT_WEIGHT,
-                           body_axes, limb_facing_cost)
+from .key_triangle import (FACING_WEIGHT, TURN_SIGMA_RAD_PER_S2, UPRIGHT_WEIGHT, body_axes,
+                           limb_facing_cost, smooth_turns)
 from .skeleton import JOINT_INDEX, REST_POSE_UNIT
 
 # the torso's points; the first three are the key triangle's rows (core.skeleton.KEY_TRIANGLE)
@@ -218,19 +217,7 @@ def frame_candidates(xy, confidence, model, focal_px, principal_point):
     return out_r, out_t, out_cost
 
 
-def smooth_turns(rotations):
-    """Rotations (F, 3, 3) turned smoothly over the clip: a Gaussian on their quaternions
-    (core.key_triangle.TURN_SIGMA_FRAMES, as smooth_key_triangles). (F, 3, 3)."""
-    quaternions = Rotation.from_matrix(rotations).as_quat()
-    # one hemisphere, so that neighbouring quaternions average into neighbouring turns
-    for t in range(1, len(quaternions)):
-        if quaternions[t] @ quaternions[t - 1] < 0:
-            quaternions[t] = -quaternions[t]
-    quaternions = gaussian_filter1d(quaternions, TURN_SIGMA_FRAMES, axis=0, mode="nearest")
-    return Rotation.from_quat(quaternions).as_matrix()
-
-
-def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths):
+def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps=30.0):
     """The body's axes on every frame from the torso's poses chosen over the clip: (F, 3, 3),
     rows the unit left, up and forwards (left x up) in camera space, as the rows the key
     triangle's choice compares (core.key_triangle.body_axes).
@@ -239,7 +226,7 @@ def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths):
     frame_candidates per frame; Viterbi over them (core.depth_choice.viterbi_second_order on
     the body's axes, as core.key_triangle.choose_key_triangles) with per-frame costs: the
     robust reprojection cost (REPROJECTION_WEIGHT), an upright body and the limbs' 2D bends;
-    then smooth_turns.
+    then core.key_triangle.smooth_turns. fps: the clip's frame rate (frames per second).
     """
     model = torso_model(lengths)
     rotations, translations, costs = frame_candidates(xy, confidence, model, focal_px,
@@ -254,8 +241,9 @@ def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths):
         unary[:, s] += UPRIGHT_WEIGHT * (1.0 + up[:, 1])
         unary[:, s] += FACING_WEIGHT * limb_facing_cost(xy, key, confidence)
         axes[:, s] = np.stack([left, up, np.cross(left, up)], axis=1)
-    path, _cost = depth_choice.viterbi_second_order(axes, unary, accel_sigma_m=TURN_SIGMA_RAD)
-    turns = smooth_turns(rotations[np.arange(frames), path])
+    path, _cost = depth_choice.viterbi_second_order(axes, unary,
+                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2)
+    turns = smooth_turns(rotations[np.arange(frames), path], fps)
     # the body frame's X (left) and Z (up) in the camera: columns of R
     left, up = turns[:, :, 0], turns[:, :, 2]
     return np.stack([left, up, np.cross(left, up)], axis=1)
