@@ -1,5 +1,10 @@
 """The focal length from the clip itself, when the user does not know it.
 
+Two cues, in order: the figure walking upright as a vertical reference (core.upright_focal),
+used when it is well conditioned (a tilted camera, a figure travelling over the floor), with
+"source": "estimated (upright figure)"; else the bone lengths' constancy below, "source":
+"estimated (bone lengths)"; else a 50 mm lens, "source": "fallback (50 mm)".
+
 Under a wrong focal length the reconstruction is stretched or squashed in depth, so bones that
 turn towards or away from the camera cannot keep one length while reprojecting onto their
 tracks. Each candidate focal length (a geometric grid over ``SolveOptions.focal_range_px``
@@ -26,6 +31,7 @@ import dataclasses
 import numpy as np
 
 from .errors import VidmocapError
+from .upright_focal import upright_focal
 
 GRID_SIZE = 13
 MAX_FRAMES = 60
@@ -93,9 +99,21 @@ def curve_minimum(candidates, costs):
     return float(np.exp(vertex)), bool(x.min() < vertex < x.max())
 
 
-def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options, fps=30.0):
-    """(focal_px, {"focal_px", "source": "estimated" or "fallback (50 mm)",
-    "candidates": [[f, cost], ...]}) from tracks xy (F, 16, 2) px at ``fps`` frames per second."""
+def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options, fps=30.0,
+                   frame_numbers=None):
+    """(focal_px, info) from tracks xy (F, 16, 2) px at ``fps`` frames per second (frame_numbers
+    (F,): the frames' numbers, default 0..F-1). First the upright figure as a vertical reference
+    (core.upright_focal), when it is well conditioned; else the bone-length cost's minimum;
+    else a 50 mm lens. info: {"focal_px", "source": "estimated (upright figure)", "estimated
+    (bone lengths)" or "fallback (50 mm)", "upright": core.upright_focal's info (why it was
+    refused), "candidates": [[f, cost], ...] (the bone-length grid, when it was searched)}."""
+    frame_numbers = np.arange(len(xy)) if frame_numbers is None else np.asarray(frame_numbers)
+    focal, upright = upright_focal(xy, confidence, frame_numbers / fps, principal_point,
+                                   image_size, height_m=height_m,
+                                   focal_range=options.focal_range_px)
+    if focal is not None:
+        return focal, {"focal_px": focal, "source": "estimated (upright figure)",
+                       "upright": upright}
     step = max(1, int(np.ceil(len(xy) / MAX_FRAMES)))
     sample_xy, sample_conf = xy[::step], confidence[::step]
     if len(sample_xy) < 2:
@@ -112,7 +130,9 @@ def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, opt
         # the cost does not rise on both sides: the clip does not tell the focal length (too
         # little perspective); fall back on a 50 mm lens on a 36 mm sensor
         focal = FALLBACK_FOCAL_MM / FALLBACK_SENSOR_MM * max(image_size)
-    info = {"focal_px": focal, "source": "estimated" if reliable else "fallback (50 mm)",
+    info = {"focal_px": focal,
+            "source": "estimated (bone lengths)" if reliable else "fallback (50 mm)",
+            "upright": upright,
             "candidates": [[round(float(f), 2), round(float(c), 3)]
                            for f, c in zip(candidates, costs)]}
     return focal, info

@@ -360,7 +360,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
         report(0, 4, "estimating the focal length")
         focal_px, focal_info = estimate_focal(xy, confidence, principal_point, tracks.image_size,
                                               height_m=height_m, options=options,
-                                              fps=tracks.fps)
+                                              fps=tracks.fps, frame_numbers=tracks.frames)
     report(1, 4, "bone lengths")
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_frames)

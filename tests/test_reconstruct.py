@@ -98,7 +98,8 @@ def test_focal_estimation_recovers_a_known_focal(rng):
     focal = 480.0 / np.tan(np.radians(30.0))
     tracks, _truth = _walk_clip(frames=60, distance_m=3.5, focal_px=focal, noise_px=0.5, rng=rng)
     skeleton = solve(tracks, camera=None)
-    assert skeleton.extra["focal"]["source"] == "estimated"
+    # the feet leave the image on most frames: the upright-figure cue is refused
+    assert skeleton.extra["focal"]["source"] == "estimated (bone lengths)"
     assert skeleton.focal_px == pytest.approx(focal, rel=0.15)
 
 
