@@ -27,10 +27,11 @@ static camera is needed, only one that keeps its tilt and its height (a pan is f
 
 The cue vanishes when the camera looks level (v at infinity), when the figure does not move
 over the floor (one segment), or when it walks across the view at one depth (no horizon), and
-a camera that tilts during the clip breaks the model. So the focal is refused (None) unless
-the figure travels, the fitted tilt is clear of level, the focal lies inside the range, and
-its spread (a jackknife over blocks of the clip, and the change over the lean's +- LEAN_SD)
-stays within MAX_LOG_SPREAD.
+a camera that tilts during the clip breaks the model, as does a runner (a larger, changing
+lean). So the focal is refused (None) unless the figure travels, the fitted tilt is clear of
+level, the focal lies inside the range, the figure walks (MAX_WALK_SPEED_MPS) and the focal's
+spread (a jackknife over blocks of the clip, and the change over the lean's +- LEAN_SD) stays
+within MAX_LOG_SPREAD.
 """
 
 import numpy as np
@@ -59,6 +60,9 @@ MAX_FIT_FRAMES = 100
 # TRAVEL_SMOOTH_S s, fading out below TRAVEL_SPEED_MPS
 LEAN = 0.07
 LEAN_SD = 0.02
+# the lean is a walker's: a faster figure (median floor speed, m/s) is refused (synthetic runs
+# at 2.2-3 m/s came out -17 % to +37 % with spreads under 0.12)
+MAX_WALK_SPEED_MPS = 2.0
 TRAVEL_SMOOTH_S = 0.3
 TRAVEL_SPEED_MPS = 0.2
 # Cauchy scale of the head's miss, as a share of the frame's head-to-foot length
@@ -118,6 +122,19 @@ def floor_points(params, feet, principal_point):
     return -rays / along[:, None]
 
 
+def floor_velocity(params, feet, times, principal_point, *, figure_height_m):
+    """The feet's velocity along the floor (F, 3) m/s in camera space, smoothed over
+    TRAVEL_SMOOTH_S, from foot pixels (F, 2) at ``times`` (F,) s under params (log f, tilt,
+    roll, log s); figure_height_m: head top above the ankles, metres."""
+    up = up_direction(params[1], params[2])
+    sigma = TRAVEL_SMOOTH_S / max(float(np.median(np.diff(times))), 1e-6)
+    path = gaussian_filter1d(floor_points(params, feet, principal_point), sigma, axis=0,
+                             mode="nearest")
+    # camera heights per second -> metres per second: the camera is figure / s high
+    travel = np.gradient(path, times, axis=0) * (figure_height_m / np.exp(params[3]))
+    return travel - np.outer(travel @ up, up)
+
+
 def predict_heads(params, feet, times, principal_point, *, lean, figure_height_m):
     """Head tops (F, 2) px predicted from foot points (F, 2) px at ``times`` (F,) s under params
     (log f, tilt rad, roll rad, log s), leading the feet by ``lean`` times the figure's height
@@ -125,14 +142,10 @@ def predict_heads(params, feet, times, principal_point, *, lean, figure_height_m
     focal = np.exp(params[0])
     up = up_direction(params[1], params[2])
     height = np.exp(params[3])
-    foot = floor_points(params, feet, principal_point)
-    head = foot + height * up
+    head = floor_points(params, feet, principal_point) + height * up
     if lean:
-        sigma = TRAVEL_SMOOTH_S / max(float(np.median(np.diff(times))), 1e-6)
-        path = gaussian_filter1d(foot, sigma, axis=0, mode="nearest")
-        # camera heights per second -> metres per second: the camera is figure / s high
-        travel = np.gradient(path, times, axis=0) * (figure_height_m / height)
-        travel -= np.outer(travel @ up, up)
+        travel = floor_velocity(params, feet, times, principal_point,
+                                figure_height_m=figure_height_m)
         speed = np.linalg.norm(travel, axis=1, keepdims=True)
         head += lean * height * travel / np.sqrt(speed ** 2 + TRAVEL_SPEED_MPS ** 2)
     depth = np.maximum(head[:, 2], 1e-6)
@@ -181,7 +194,8 @@ def upright_focal(xy, confidence, times, principal_point, image_size, *, height_
     """(focal px or None, info) from tracks xy (F, 16, 2) px with confidence (F, 16) at
     ``times`` (F,) s of a W x H ``image_size``, the figure ``height_m`` tall (standing), the
     focal searched within focal_range (min, max) times the larger image side. info:
-    {"focal_px", "tilt_deg", "log_spread", "upright_frames", "refused": the reason or None};
+    {"focal_px", "tilt_deg", "speed_mps", "log_spread", "upright_frames", "refused": the reason
+    or None};
     the focal is None when the cue is refused (see the module's docstring)."""
     heads, feet, weights = upright_frames(xy, confidence, image_size)
     times = np.asarray(times, dtype=np.float64)
@@ -217,6 +231,13 @@ def upright_focal(xy, confidence, times, principal_point, image_size, *, height_
         return None, info
     if abs(tilt) < MIN_TILT_DEG:
         info["refused"] = f"the camera's tilt {tilt:.1f} deg is under {MIN_TILT_DEG}"
+        return None, info
+    speed = np.median(np.linalg.norm(floor_velocity(params, feet, times, principal_point,
+                                                    figure_height_m=figure)[keep], axis=1))
+    info["speed_mps"] = round(float(speed), 2)
+    if speed > MAX_WALK_SPEED_MPS:
+        info["refused"] = (f"the figure runs ({speed:.1f} m/s, over {MAX_WALK_SPEED_MPS}): the "
+                           "lean is a walker's")
         return None, info
     # the spread of log f: a jackknife over blocks of the upright frames (each left out in
     # turn; variance (K - 1) / K * the sum of squared deviations) and half the change between

@@ -6,7 +6,8 @@ import pytest
 from core.formats import Tracks
 from core.reconstruct import solve
 from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, walk_motion, wave_motion, world_to_camera
+from core.synthetic import (look_at_camera, project, run_motion, walk_motion, wave_motion,
+                            world_to_camera)
 from core.upright_focal import predict_heads, up_direction, upright_focal
 
 SIZE = (960, 540)
@@ -65,6 +66,7 @@ def test_a_tilted_camera_is_recovered(seed):
     assert info["refused"] is None
     assert focal == pytest.approx(800.0, rel=0.10)
     assert 10.0 < info["tilt_deg"] < 25.0
+    assert info["speed_mps"] == pytest.approx(1.1, rel=0.15)
     assert info["log_spread"] < 0.12
 
 
@@ -84,6 +86,16 @@ def test_a_figure_standing_still_is_refused():
     focal, info = _upright_focal(tracks)
     assert focal is None
     assert "travel" in info["refused"]
+
+
+def test_a_running_figure_is_refused():
+    """A run (2.2 m/s): the head's lead is not a walker's, so the cue refuses (it came out 37 %
+    long on this clip with a spread of 0.12 before the speed check)."""
+    tracks, _camera = _clip(run_motion, seed=1, focal_px=800.0, eye_height_m=2.5,
+                            distance_m=7.0, frames=90, heading_deg=135.0, speed_mps=2.2)
+    focal, info = _upright_focal(tracks)
+    assert focal is None
+    assert "runs" in info["refused"]
 
 
 def test_solve_reports_the_upright_estimate():
