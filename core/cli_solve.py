@@ -9,6 +9,7 @@ Bad input raises VidmocapError (one line, exit 2) before any file is written.
 """
 
 import os
+import sys
 
 from .errors import VidmocapError
 
@@ -41,6 +42,10 @@ def solve_and_write(tracks, args, skeleton_path, bvh_path):
     camera.focal_in_pixels(tracks.image_size)  # reject a bad camera before the long work
     skeleton = solve(tracks, camera=camera, height_m=args.height,
                      progress=StderrProgress("solve"))
+    focal = skeleton.extra["focal"]
+    if focal["source"] != "given":
+        print(f"solve: focal length {focal['source']}: {skeleton.focal_px:.0f} px",
+              file=sys.stderr)
     write_skeleton(skeleton_path, skeleton)
     if bvh_path:
         write_bvh(bvh_path, skeleton, fps=tracks.fps)

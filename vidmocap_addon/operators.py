@@ -198,6 +198,9 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
             wm.progress_end()
         text = (f"Keyed {len(skeleton.frames)} frames, focal "
                 f"{clip.tracking.camera.focal_length:.1f} mm")
+        source = skeleton.extra.get("focal", {}).get("source", "given")
+        if source != "given":
+            text += f" ({source})"
         contact = skeleton.extra.get("foot_contact")
         if contact:
             text += f", feet pinned on {sum(map(sum, contact['contact']))} planted foot-frames"
