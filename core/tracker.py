@@ -12,8 +12,11 @@ Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
 4. beyond the paper, optical flow (``track_flow.py``) carries each part's previous tip offset
    to the current frame, and the block match is moved ``flow_share`` of the way towards it
    before the parts below are searched (against the block sliding on weak texture).
-Reliability is the similarity S relative to the part's typical S (``confidence`` in [0, 1]);
-runs of unreliable frames between reliable ones are linearly interpolated (section 3.2).
+Reliability is the similarity S relative to the part's typical S (``confidence`` in [0, 1]):
+the colour model and the Kalman filter adapt on reliable matches. Whether a joint is still
+held is ``track_loss.LossDetector``'s (the block match against the optical flow and against
+the part's early match cost, passed down the chain); runs of frames it scores below
+``interpolate_below`` between held ones are linearly interpolated (section 3.2).
 
 Artist corrections (keyframes, any subset of joints on later frames) are honoured: on a
 keyframe the keyed joints are fixed and their children are tracked from them, the tracker's
@@ -39,6 +42,7 @@ from .morph_block import (BlockModel, BlockShape, sample_block, search_anchored_
 from .skeleton import JOINT_INDEX, JOINTS
 from .track_colour import ForegroundModel, body_mask
 from .track_flow import BodyFlow
+from .track_loss import LossDetector
 from .track_plan import PARTS, anatomical_length
 from .track_geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
                              to_trunk, trunk_frame, unit)
@@ -79,7 +83,9 @@ class TrackingRun:
     1-based inclusive frame range (default: the marked frame to the clip's end);
     keyframes: {frame: {joint: (x, y)}} artist corrections; options: TrackerOptions.
     ``steps()`` yields (done, total) once per frame processed; ``result()`` returns a Tracks
-    of every frame finished so far.
+    of every frame finished so far. ``held``: per finished frame, (16,) float64 in [0, 1], the
+    loss detector's score of each joint (``track_loss``; 1 on the marked frame and keyed
+    joints).
     """
 
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
@@ -108,6 +114,7 @@ class TrackingRun:
         self.frames = []
         self.xy = []
         self.confidence = []
+        self.held = []
         self.keyed = []
         self._last_key_row = 0
         self.parts = None
@@ -140,6 +147,10 @@ class TrackingRun:
             self.flow.advance(image, crop_box(work, offset))
         self.trunk_length0 = max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 1.0)
         self.chest_local = to_trunk(xy[CHEST], trunk_frame(xy[NECK], xy[PELVIS]))
+        self.loss = LossDetector(
+            [JOINT_INDEX[p.tip] for p in PARTS], [JOINT_INDEX[p.anchor] for p in PARTS],
+            slack=o.loss_flow_slack, span=o.loss_flow_span, start_frames=o.loss_start_frames,
+            level_power=o.loss_level_power, placed={HEAD_TOP: NECK, CHEST: PELVIS})
         self.parts = []
         self._parent_anchor = {JOINT_INDEX[p.tip]: JOINT_INDEX[p.anchor] for p in PARTS}
         for part in PARTS:
@@ -163,7 +174,7 @@ class TrackingRun:
             self.parts.append(state)
         keyed = np.zeros(len(JOINTS), bool)
         keyed[list(self.keyframes.get(self.first, {}))] = True
-        self._append(self.first, xy.copy(), np.ones(len(JOINTS)), keyed)
+        self._append(self.first, xy.copy(), np.ones(len(JOINTS)), np.ones(len(JOINTS)), keyed)
 
     def _foreground_model(self, image, xy):
         """Colour model of body against background from the marked frame (track_colour); the
@@ -258,11 +269,14 @@ class TrackingRun:
     def _measure(self, work, offset, predictions, scale, fixed, flow_offsets=None):
         """Track one frame top to bottom; no state changes. Returns positions (16, 2) in frame
         pixels, D (16,) of each part's match at its tip joint (nan for the placed head_top and
-        chest), and each part's block geometry {tip: (theta, m, n)}. flow_offsets: None, or
-        {tip: (2,) pixels} the flow-measured tip offsets from the anchors (``_flow_offsets``)."""
+        chest), each part's block geometry {tip: (theta, m, n)}, and the gap (16,) between each
+        match and its flow measurement in part lengths (nan without one). flow_offsets: None,
+        or {tip: (2,) pixels} the flow-measured tip offsets from the anchors
+        (``_flow_offsets``)."""
         o = self.options
         pos = np.full((len(JOINTS), 2), np.nan)
         dvals = np.full(len(JOINTS), np.nan)
+        gaps = np.full(len(JOINTS), np.nan)
         blocks = {}
         priors = {}
         for state, pred in zip(self.parts, predictions):
@@ -312,6 +326,7 @@ class TrackingRun:
             if flow_offsets is not None and state.anchor != HEAD_TOP:
                 # the second measurement of the tip: its flow-carried offset from the anchor
                 by_flow = pos[state.anchor] + flow_offsets[state.tip]
+                gaps[state.tip] = np.hypot(*(by_flow - pos[state.tip])) / (state.length_px * scale)
                 pos[state.tip] += self.options.flow_share * (by_flow - pos[state.tip])
             pos[state.tip] = np.clip(pos[state.tip], -0.5, self._limit)
             pos[HEAD_TOP] = np.clip(pos[HEAD_TOP], -0.5, self._limit)
@@ -333,7 +348,7 @@ class TrackingRun:
             if state.tip == PELVIS:
                 trunk = trunk_frame(pos[NECK], pos[PELVIS])
                 pos[CHEST] = fixed.get(CHEST, from_trunk(self.chest_local, trunk))
-        return pos, dvals, blocks
+        return pos, dvals, blocks, gaps
 
     def _refine_middle(self, work, offset, pos, blocks, priors, mid, lower_state):
         """Re-find an elbow or knee with its upper and lower blocks together
@@ -388,12 +403,14 @@ class TrackingRun:
         self._local_prev = {j: to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
         predictions = self._predictions()
         flow_offsets = self._flow_offsets(image, work, offset, prev, scale)
-        pos, dvals, blocks = self._measure(work, offset, predictions, scale, {}, flow_offsets)
+        pos, dvals, blocks, gaps = self._measure(work, offset, predictions, scale, {},
+                                                 flow_offsets)
+        loss_d, loss_gaps = dvals, gaps
         keyed = np.zeros(len(JOINTS), bool)
         fixed = self.keyframes.get(number)
         if fixed:
-            corrected, _d, blocks = self._measure(work, offset, predictions, scale, fixed,
-                                                  flow_offsets)
+            corrected, loss_d, blocks, loss_gaps = self._measure(
+                work, offset, predictions, scale, fixed, flow_offsets)
             self._spread_residual(corrected - pos)
             miss = np.hypot(*(corrected - pos).T)
             pos = corrected
@@ -426,7 +443,7 @@ class TrackingRun:
         conf[HEAD_TOP] = conf[NECK]
         conf[CHEST] = conf[PELVIS]
         conf[keyed] = 1.0
-        self._append(number, pos, conf, keyed)
+        self._append(number, pos, conf, self.loss.update(loss_d, loss_gaps, keyed), keyed)
 
     def _take_keyed_appearance(self, state, sample, length, miss, keyed_scale):
         """A keyed part's block on its keyframe is authoritative.
@@ -459,12 +476,13 @@ class TrackingRun:
         for row in range(k0 + 1, k):
             self.xy[row] = self.xy[row] + residual * ((row - k0) / (k - k0))
 
-    def _append(self, number, pos, conf, keyed):
+    def _append(self, number, pos, conf, held, keyed):
         if keyed.any():
             self._last_key_row = len(self.xy)
         self.frames.append(number)
         self.xy.append(pos)
         self.confidence.append(conf)
+        self.held.append(held)
         self.keyed.append(keyed)
 
     # -- public ------------------------------------------------------------------------------
@@ -479,14 +497,15 @@ class TrackingRun:
             yield len(self.frames), self.total
 
     def result(self):
-        """Tracks of every frame finished so far (unreliable runs interpolated)."""
+        """Tracks of every frame finished so far (short runs the loss detector scores below
+        ``interpolate_below`` interpolated)."""
         if not self.frames:
             raise VidmocapError("no frame has been tracked yet")
         xy = np.array(self.xy)
         conf = np.array(self.confidence)
         if self.options.interpolate:
-            xy = interpolate_unreliable(xy, conf, np.array(self.keyed),
-                                        self.options.reliable_ratio, self.options.max_gap)
+            xy = interpolate_unreliable(xy, np.array(self.held), np.array(self.keyed),
+                                        self.options.interpolate_below, self.options.max_gap)
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
 

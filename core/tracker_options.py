@@ -31,8 +31,11 @@ class TrackerOptions:
         the marked frame's length (times the body's image scale): stops a joint sliding along
         a weakly textured limb;
     kalman_q, kalman_r: acceleration and measurement noise variances of equations 1-2;
-    reliable_ratio: a joint-frame is reliable when S >= reliable_ratio x the part's typical S;
-    max_gap: longest run of unreliable frames that is interpolated (section 3.2);
+    reliable_ratio: a match is reliable (the colour model and the Kalman filter adapt to it)
+        when S >= reliable_ratio x the part's typical S;
+    interpolate_below, max_gap: runs of at most ``max_gap`` frames whose loss-detector score
+        (``TrackingRun.held``) is below ``interpolate_below`` are interpolated between their
+        neighbours (section 3.2);
     interpolate: whether ``result()`` interpolates those runs at all;
     refine_middle_joints: re-find each elbow and knee with its upper and lower blocks together
         once the wrist / ankle below it is found;
@@ -46,7 +49,12 @@ class TrackerOptions:
     keyframe_template_share: on a keyframe, how far (0..1) the frame-one template of a keyed
         part the tracker had lost moves to the keyframe's block (its appearance there);
     keyframe_lost_ratio: a keyed part counts as lost when the tracker's own tip was more than
-        this many part lengths from the key.
+        this many part lengths from the key;
+    loss_flow_slack, loss_flow_span: the loss detector's score (``track_loss.LossDetector``,
+        ``TrackingRun.held``) falls from 1 to 0 as the gap between a block match and its flow
+        measurement grows from slack to slack + span part lengths;
+    loss_start_frames, loss_level_power: it is also multiplied by (D_start / D) ** power,
+        D_start the median match cost of the part's first ``loss_start_frames`` frames.
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5
@@ -67,6 +75,7 @@ class TrackerOptions:
     kalman_q: float = 0.5
     kalman_r: float = 1.0
     reliable_ratio: float = 0.6
+    interpolate_below: float = 0.3
     max_gap: int = 6
     interpolate: bool = True
     refine_middle_joints: bool = False
@@ -75,9 +84,13 @@ class TrackerOptions:
     fold_weight: float = 2.0
     keyframe_template_share: float = 1.0
     keyframe_lost_ratio: float = 0.5
+    loss_flow_slack: float = 0.05
+    loss_flow_span: float = 0.4
+    loss_start_frames: int = 5
+    loss_level_power: float = 0.5
 
     def __post_init__(self):
-        """Raise VidmocapError for a share or scale outside its range."""
+        """Raise VidmocapError for a share, scale or loss-detector setting outside its range."""
         if not 0.0 <= self.flow_share <= 1.0:
             raise VidmocapError(f"flow_share {self.flow_share}: expected 0 to 1")
         if not 0.0 < self.flow_scale <= 1.0:
@@ -85,3 +98,12 @@ class TrackerOptions:
         if not 0.0 <= self.keyframe_template_share <= 1.0:
             raise VidmocapError(f"keyframe_template_share {self.keyframe_template_share}: "
                                 "expected 0 to 1")
+        if self.loss_flow_slack < 0.0 or self.loss_flow_span <= 0.0:
+            raise VidmocapError(f"loss_flow_slack {self.loss_flow_slack}, loss_flow_span "
+                                f"{self.loss_flow_span}: expected slack >= 0 and span above 0")
+        if not 0.0 <= self.interpolate_below <= 1.0:
+            raise VidmocapError(f"interpolate_below {self.interpolate_below}: expected 0 to 1")
+        if self.loss_start_frames < 1:
+            raise VidmocapError(f"loss_start_frames {self.loss_start_frames}: expected >= 1")
+        if self.loss_level_power < 0.0:
+            raise VidmocapError(f"loss_level_power {self.loss_level_power}: expected >= 0")

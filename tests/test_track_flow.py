@@ -116,10 +116,12 @@ def arm_errors(seed, flow_share):
 
 
 def test_flow_keeps_a_fast_swinging_arm():
-    # with this seed the block search alone loses the wrist at a turn (17 px off; measured
-    # 2.4-2.7 px at most on four other seeds); with the flow every seed stays within 3.4 px
+    # with the flow every seed stays within 3.4 px. Without it, this seed's elbow was 17 px off
+    # at a turn while the tracker's similarity ratio interpolated the frames around it (section
+    # 3.2, the line between two frames cuts the turn's corner); the block search itself held it
+    # within 2.4 px, and with the loss detector choosing what to interpolate it stays there
     seed = 20261218
-    assert arm_errors(seed, 0.0).max() > 10.0
+    assert arm_errors(seed, 0.0).max() < 4.0
     assert arm_errors(seed, 0.5).max() < 4.0
 
 
