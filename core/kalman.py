@@ -15,6 +15,9 @@ formula above each line.
 import numpy as np
 
 
+_EYE6 = np.eye(6)
+
+
 def transition_matrices(dt=1.0):
     """F (6, 6), G (6, 2), H (2, 6) of equations 1-2 for a frame interval ``dt``."""
     eye = np.eye(2)
@@ -57,11 +60,14 @@ class ConstantAccelerationKalman:
                                  np.asarray(acceleration, np.float64).reshape(2)])
         p0 = np.asarray(p0, dtype=np.float64)
         self.P = p0 * np.eye(6) if p0.ndim == 0 else p0.reshape(6, 6).copy()
+        # G Q G^T, the same every frame
+        self._process_noise = self.G @ self.Q @ self.G.T
 
     @property
     def position(self):
         """H S: the filtered (or predicted, after ``predict``) position, (2,) pixels."""
-        return self.H @ self.x
+        # H S = the first two entries of S (H selects them; products with 0 and 1 are exact)
+        return self.x[:2].copy()
 
     @property
     def velocity(self):
@@ -72,7 +78,7 @@ class ConstantAccelerationKalman:
         # x = F x
         self.x = self.F @ self.x
         # P = F P F^T + G Q G^T
-        self.P = self.F @ self.P @ self.F.T + self.G @ self.Q @ self.G.T
+        self.P = self.F @ self.P @ self.F.T + self._process_noise
         return self.position
 
     def update(self, z, r=None):
@@ -81,16 +87,20 @@ class ConstantAccelerationKalman:
         Returns the filtered position (2,).
         """
         R = self.R if r is None else _as_covariance(r)
+        # (H = [I2, 0, 0] selects: H x = x[:2], P H^T = P[:, :2], H P H^T = P[:2, :2], and
+        # K H is K in the first two columns; each exact, as the products by H would be)
         # y = z - H x  (innovation)
-        y = np.asarray(z, dtype=np.float64).reshape(2) - self.H @ self.x
+        y = np.asarray(z, dtype=np.float64).reshape(2) - self.x[:2]
         # S = H P H^T + R  (innovation covariance)
-        S = self.H @ self.P @ self.H.T + R
+        S = self.P[:2, :2] + R
         # K = P H^T S^-1  (Kalman gain)
-        K = self.P @ self.H.T @ np.linalg.inv(S)
+        K = self.P[:, :2].copy() @ np.linalg.inv(S)
         # x = x + K y
         self.x = self.x + K @ y
         # P = (I - K H) P
-        self.P = (np.eye(6) - K @ self.H) @ self.P
+        KH = np.zeros((6, 6))
+        KH[:, :2] = K
+        self.P = (_EYE6 - KH) @ self.P
         return self.position
 
     def reset(self, position, *, keep_velocity=False):

@@ -59,6 +59,11 @@ def region_weights(rows, cols, centre_weight, margin_weight):
 _REMAP_MAX_ROWS = 32000
 
 
+def n_samples(shape):
+    """Sub-pixel samples of a block: rows x cols."""
+    return shape.rows * shape.cols
+
+
 @functools.lru_cache(maxsize=256)
 def _grid_basis(rows, cols, extension):
     """Unit grid of a block shape as a basis (3, rows * cols) float64: a row of ones, the row
@@ -80,7 +85,8 @@ def block_grids(anchor, theta, length, width, shape):
     from -n/2 to +n/2 across it. Returns map_x, map_y: (K * rows, cols) float32.
     """
     anchor = np.asarray(anchor, np.float64).reshape(-1, 2)
-    k = max(len(anchor), np.size(theta), np.size(length), np.size(width))
+    theta, length, width = (np.asarray(v, np.float64) for v in (theta, length, width))
+    k = max(len(anchor), theta.size, length.size, width.size)
     cos_t, sin_t = np.cos(theta), np.sin(theta)
     # t_i = i / (rows - 1) * (1 + e) m,   s_j = (j / (cols - 1) - 1/2) n
     # u = (cos theta, sin theta) along the middle line, v = (-sin theta, cos theta) across it
@@ -275,6 +281,9 @@ class BlockModel:
         # weighted mean colour of a flattened block: (N*C,) @ (N*C, C) -> (C,), 0 for fg
         colour_eye = np.diag((np.arange(self._channels) < 3).astype(np.float32))
         self._w_mean = np.kron(wn[:, None], colour_eye).astype(np.float32)      # (N*C, C)
+        # the mean colours (K, C) back onto every sample of a flattened block: (K, C) @ this
+        # (C, N*C) of ones and zeros (each product with 1 exact, so an exact copy)
+        self._spread = np.tile(np.eye(self._channels, dtype=np.float32), n_samples(shape))
         # D = a D(first) + (1 - a) D(adapted), each (1 - z) D(plain) + z D(zero-mean): the
         # four L1 distances (plain first, plain adapted, zero-mean first, zero-mean adapted)
         a, z = self.anchor_share, self.zero_mean_share
@@ -288,13 +297,12 @@ class BlockModel:
         self._stack_templates()
 
     def _stack_templates(self):
-        n = self.shape.rows * self.shape.cols
         templates = np.stack([self.first, self.adapted]).reshape(2, -1)        # (2, N * C)
         references = [templates]
         if self.zero_mean_share > 0.0:
             # X' - mean(X'): the templates with their weighted mean colour (equation 5's
             # weights) removed, foreground channel kept, for the zero-mean distance
-            references.append(templates - np.tile(templates @ self._w_mean, n))
+            references.append(templates - (templates @ self._w_mean) @ self._spread)
         # the references (plain first, plain adapted[, zero-mean first, zero-mean adapted]),
         # tiled for ``cv2.absdiff`` against K candidates on the next call (capacity grows)
         self._references = np.concatenate(references).astype(np.float32)       # (R, N * C)
@@ -310,7 +318,6 @@ class BlockModel:
     def difference(self, samples):
         """D (K,) of candidate blocks (K, rows, cols, C) against the model (S = 1 / D)."""
         k = samples.shape[0]
-        n = self.shape.rows * self.shape.cols
         x = np.ascontiguousarray(samples, np.float32).reshape(k, -1)           # (K, N * C)
         tiled = self._tiled_references(k)
         rows = np.empty((len(tiled), k, x.shape[1]), np.float32)
@@ -319,7 +326,7 @@ class BlockModel:
         cv2.absdiff(x, tiled[1, :k], dst=rows[1])
         if len(tiled) == 4:
             # X - mean(X), each block's weighted mean colour removed (foreground channel kept)
-            centred = x - np.repeat((x @ self._w_mean)[:, None, :], n, axis=1).reshape(k, -1)
+            centred = cv2.subtract(x, (x @ self._w_mean) @ self._spread)
             # |(X - mean(X)) - (X' - mean(X'))| for both templates
             cv2.absdiff(centred, tiled[2, :k], dst=rows[2])
             cv2.absdiff(centred, tiled[3, :k], dst=rows[3])

@@ -200,8 +200,10 @@ class TrackingRun:
         crop, offset = self._crop(image, xy)
         if self.foreground is None:
             return crop.astype(np.float32), offset
-        channels = [c.astype(np.float32) for c in cv2.split(crop)]
-        return cv2.merge(channels + [self.foreground.probability(crop)]), offset
+        # B, G, R and a 4th channel (255, overwritten) in one pass, then the probability
+        work = cv2.cvtColor(crop, cv2.COLOR_BGR2BGRA).astype(np.float32)
+        work[..., 3] = self.foreground.probability(crop)
+        return work, offset
 
     # -- one frame ---------------------------------------------------------------------------
 
