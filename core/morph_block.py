@@ -85,7 +85,9 @@ def block_grids(anchor, theta, length, width, shape):
     from -n/2 to +n/2 across it. Returns map_x, map_y: (K * rows, cols) float32.
     """
     anchor = np.asarray(anchor, np.float64).reshape(-1, 2)
-    theta, length, width = (np.asarray(v, np.float64) for v in (theta, length, width))
+    theta = np.asarray(theta, np.float64)
+    length = np.asarray(length, np.float64)
+    width = np.asarray(width, np.float64)
     k = max(len(anchor), theta.size, length.size, width.size)
     cos_t, sin_t = np.cos(theta), np.sin(theta)
     # t_i = i / (rows - 1) * (1 + e) m,   s_j = (j / (cols - 1) - 1/2) n
@@ -175,6 +177,15 @@ def ring_offsets(radius):
     return out
 
 
+@functools.lru_cache(maxsize=32)
+def rings_up_to(radius):
+    """Offsets (N, 2) of rings 0..radius stacked in order (``ring_offsets``), N = (2 r + 1)^2.
+    Cached and read-only."""
+    out = np.vstack([ring_offsets(r) for r in range(radius + 1)])
+    out.flags.writeable = False
+    return out
+
+
 @dataclass
 class SearchResult:
     """Best point (2,), its cost (lower is better), the extra values cost_fn returned for it,
@@ -203,7 +214,7 @@ def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.2
     centre = np.asarray(centre, np.float64).reshape(2)
     min_rings = min(min_rings, max_rings)
     batched = min(min_rings + 1, max_rings) if independent else min_rings
-    first = np.vstack([ring_offsets(r) for r in range(batched + 1)])
+    first = rings_up_to(batched)
     costs, extras = cost_fn(centre + first * step, 0)
     inner = (2 * min_rings + 1) ** 2  # rings 0..min_rings: the first (2 r + 1)^2 points
     k = int(np.argmin(costs[:inner]))
@@ -294,9 +305,16 @@ class BlockModel:
         self._middle_cols = slice((shape.cols - 1) // 2, shape.cols // 2 + 1)
         # weight of each middle-line sample: (rows, middle columns), sums to 1
         self._w_middle = (middle / middle.sum())[:, self._middle_cols].ravel()
+        # where the foreground channel of each middle-line sample sits in a flattened block
+        # (rows x middle columns, row by row, as ``_w_middle``)
+        flat = np.arange(shape.rows * shape.cols * self._channels).reshape(
+            shape.rows, shape.cols, self._channels)
+        self._fg_middle = flat[:, self._middle_cols, -1].ravel()
+        references = 4 if self.zero_mean_share > 0.0 else 2
+        self._tiled = np.empty((references, 0, flat.size), np.float32)
         self._stack_templates()
 
-    def _stack_templates(self):
+    def _stack_templates(self, first_changed=True):
         templates = np.stack([self.first, self.adapted]).reshape(2, -1)        # (2, N * C)
         references = [templates]
         if self.zero_mean_share > 0.0:
@@ -304,10 +322,12 @@ class BlockModel:
             # weights) removed, foreground channel kept, for the zero-mean distance
             references.append(templates - (templates @ self._w_mean) @ self._spread)
         # the references (plain first, plain adapted[, zero-mean first, zero-mean adapted]),
-        # tiled for ``cv2.absdiff`` against K candidates on the next call (capacity grows)
+        # tiled for ``cv2.absdiff`` against K candidates (the capacity grows on demand; the
+        # tiles are refilled in place, those of the first-frame template only when it changed)
         self._references = np.concatenate(references).astype(np.float32)       # (R, N * C)
-        self._tiled = np.empty((len(self._references), 0, self._references.shape[1]),
-                               np.float32)
+        if self._tiled.shape[1]:
+            changed = slice(None) if first_changed else slice(1, None, 2)      # adapted ones
+            self._tiled[changed] = self._references[changed, None, :]
 
     def _tiled_references(self, k):
         """(R, >= K, N * C) float32: each reference repeated for K candidates."""
@@ -338,15 +358,15 @@ class BlockModel:
             # block is never pulled towards the body's bulk, only pushed off the background
             # (p_fg >= 0 and the middle weights sum to 1, so the share
             # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
-            fg = x.reshape(samples.shape)[:, :, self._middle_cols, 3].reshape(k, -1)
-            off_body = 1.0 - 2.0 * (np.minimum(fg, 0.5) @ self._w_middle)
+            fg = np.minimum(np.take(x, self._fg_middle, axis=1), 0.5)
+            off_body = 1.0 - 2.0 * (fg @ self._w_middle)
             out = out + self.foreground_weight * off_body
         return out
 
     def adapt(self, sample, rate):
         """Linear weighting: adapted = (1 - rate) adapted + rate sample."""
         self.adapted = ((1.0 - rate) * self.adapted + rate * sample).astype(np.float32)
-        self._stack_templates()
+        self._stack_templates(first_changed=False)
 
     def reset_adapted(self, sample, first_share=0.0):
         """Start the adapted template afresh from ``sample`` (an artist's keyframe), and move
@@ -381,15 +401,15 @@ def search_free_block(image, model, *, anchor, theta, length, width_per_length, 
         lengths = best["length"] * (1.0 + grid[:, 1] * d_length * scale)
         k, v = len(points), len(grid)
         anchors = np.repeat(points, v, axis=0)
-        th = np.tile(thetas, k)
-        ln = np.tile(lengths, k)
+        th = np.broadcast_to(thetas, (k, v)).ravel()
+        ln = np.broadcast_to(lengths, (k, v)).ravel()
         map_x, map_y = block_grids(anchors, th, ln, width_per_length * ln, model.shape)
         cost = model.difference(sample_blocks(image, map_x, map_y, model.shape.rows))
         if extra_cost is not None:
             cost = cost + extra_cost(anchors, th, ln)
         cost = cost.reshape(k, v)
         pick = np.argmin(cost, axis=1)
-        per_point = cost[np.arange(k), pick]
+        per_point = cost.min(axis=1)
         i = int(np.argmin(per_point))
         if per_point[i] < best["cost"]:
             best.update(cost=float(per_point[i]), theta=float(thetas[pick[i]]),

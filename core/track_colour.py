@@ -19,10 +19,11 @@ SHIFT = 4  # 256 / 16
 
 
 def bin_index(image_u8):
-    """(H, W, 3) uint8 -> (H, W) int bin numbers in 0..4095."""
+    """(H, W, 3) uint8 -> (H, W) int32 bin numbers in 0..4095 (int32: what ``np.take`` reads
+    fastest)."""
     q = image_u8 >> SHIFT
     # (q_B * 16 + q_G) * 16 + q_R
-    return ((q[..., 0].astype(np.uint16) << 8) | (q[..., 1].astype(np.uint16) << 4)
+    return ((q[..., 0].astype(np.int32) << 8) | (q[..., 1].astype(np.int32) << 4)
             | q[..., 2])
 
 

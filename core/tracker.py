@@ -226,9 +226,10 @@ class TrackingRun:
 
         def cost(points, thetas, lengths):
             d = points - pred
-            out = (c_pred * (d[:, 0] ** 2 + d[:, 1] ** 2) + c_len * (lengths - prev_length) ** 2
+            out = (c_pred * np.einsum("ij,ij->i", d, d) + c_len * (lengths - prev_length) ** 2
                    + c_ref * np.log(np.maximum(lengths, 1e-3) / reference) ** 2)
-            out[(lengths < lo) | (lengths > hi)] = np.inf
+            if lengths.min() < lo or lengths.max() > hi:
+                out[(lengths < lo) | (lengths > hi)] = np.inf
             if fold is not None:
                 out += typical * fold(points)
             return out
