@@ -25,6 +25,7 @@ prior's reference, and, where the tracker had lost it, its frame-one template).
 Frames are streamed from ``source.frames(first, last)``; only the joint positions are kept.
 """
 
+import statistics
 from collections import deque
 
 import cv2
@@ -425,7 +426,7 @@ class TrackingRun:
                 else:
                     state.model.adapt(sample, o.adapt_rate)
                     state.recent_d.append(d)
-                    state.typical_d = float(np.median(state.recent_d))
+                    state.typical_d = float(statistics.median(state.recent_d))
         conf[HEAD_TOP] = conf[NECK]
         conf[CHEST] = conf[PELVIS]
         conf[keyed] = 1.0
