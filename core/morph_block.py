@@ -197,25 +197,42 @@ class SearchResult:
     rings: int
 
 
-def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.25,
-                refine_rings=2, independent=False):
+def ring_search(cost_fn, centre, **walk):
     """Search path of figure 4 with the paper's stopping rule, then coarse-to-fine refinement.
 
     cost_fn(points (K, 2), level) -> (costs (K,), extras (K, ...) array or None); lower cost is
     better (cost = 1 / S); ``level`` is 0 on the coarse walk and n on the n-th halving of the
-    step. Rings of growing radius (``step`` pixels apart) are visited around ``centre``; after
+    step. ``walk``: the keyword arguments of ``ring_walk``, which describes the path. Returns
+    a SearchResult.
+    """
+    path = ring_walk(centre, **walk)
+    try:
+        request = next(path)
+        while True:
+            request = path.send(cost_fn(*request))
+    except StopIteration as stop:
+        return stop.value
+
+
+def ring_walk(centre, *, step, max_rings, min_rings=1, final_step=0.25, refine_rings=2,
+              independent=False):
+    """The search path of ``ring_search`` as a generator: it yields (points (K, 2), level) and
+    is sent back (costs (K,), extras) for them; its return value is the SearchResult (several
+    walks can so be stepped together, ``sibling_search``).
+
+    Rings of growing radius (``step`` pixels apart) are visited around ``centre``; after
     ring ``min_rings`` the walk stops as soon as one whole ring brings no better cost, or at
     ``max_rings``. The search then repeats around the best point with the step halved (at most
     ``refine_rings`` rings, same stopping rule) until the step is below ``final_step``.
-    independent: cost_fn's values do not depend on its earlier calls; ring min_rings + 1,
-    which the walk always visits, is then evaluated in the same call as rings 0..min_rings
-    (fewer calls, the same result).
+    independent: the costs do not depend on earlier requests; ring min_rings + 1, which the
+    walk always visits, is then requested together with rings 0..min_rings (fewer requests,
+    the same result).
     """
     centre = np.asarray(centre, np.float64).reshape(2)
     min_rings = min(min_rings, max_rings)
     batched = min(min_rings + 1, max_rings) if independent else min_rings
     first = rings_up_to(batched)
-    costs, extras = cost_fn(centre + first * step, 0)
+    costs, extras = yield centre + first * step, 0
     inner = (2 * min_rings + 1) ** 2  # rings 0..min_rings: the first (2 r + 1)^2 points
     k = int(np.argmin(costs[:inner]))
     best_point, best_cost = centre + first[k] * step, float(costs[k])
@@ -232,7 +249,7 @@ def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.2
             best_extra = None if extras is None else extras[k]
     for r in range(batched + 1, max_rings + 1 if walk_on else 0):
         offsets = ring_offsets(r)
-        costs, extras = cost_fn(centre + offsets * step, 0)
+        costs, extras = yield centre + offsets * step, 0
         evaluated += len(offsets)
         rings = r
         k = int(np.argmin(costs))
@@ -245,7 +262,7 @@ def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.2
         around = best_point.copy()
         for r in range(1, refine_rings + 1):
             offsets = ring_offsets(r)
-            costs, extras = cost_fn(around + offsets * level_step, level)
+            costs, extras = yield around + offsets * level_step, level
             evaluated += len(offsets)
             k = int(np.argmin(costs))
             if costs[k] >= best_cost:
@@ -337,31 +354,12 @@ class BlockModel:
 
     def difference(self, samples):
         """D (K,) of candidate blocks (K, rows, cols, C) against the model (S = 1 / D)."""
-        k = samples.shape[0]
-        x = np.ascontiguousarray(samples, np.float32).reshape(k, -1)           # (K, N * C)
-        tiled = self._tiled_references(k)
-        rows = np.empty((len(tiled), k, x.shape[1]), np.float32)
-        # diff = |X_ij - X'_ij| per channel, for both templates                 (3)
-        cv2.absdiff(x, tiled[0, :k], dst=rows[0])
-        cv2.absdiff(x, tiled[1, :k], dst=rows[1])
-        if len(tiled) == 4:
-            # X - mean(X), each block's weighted mean colour removed (foreground channel kept)
-            centred = cv2.subtract(x, (x @ self._w_mean) @ self._spread)
-            # |(X - mean(X)) - (X' - mean(X'))| for both templates
-            cv2.absdiff(centred, tiled[2, :k], dst=rows[2])
-            cv2.absdiff(centred, tiled[3, :k], dst=rows[3])
-        # the weighted L1 distances (R, K) of equations 3-5, mixed into D
-        dist = (rows.reshape(-1, x.shape[1]) @ self._w_flat).reshape(len(rows), k)
-        out = self._mix @ dist.astype(np.float64)
-        if self.foreground_weight > 0.0 and self._channels > 3:
-            # share of the middle line lying on background colours (p_fg < 1/2), hinged so a
-            # block is never pulled towards the body's bulk, only pushed off the background
-            # (p_fg >= 0 and the middle weights sum to 1, so the share
-            # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
-            fg = np.minimum(np.take(x, self._fg_middle, axis=1), 0.5)
-            off_body = 1.0 - 2.0 * (fg @ self._w_middle)
-            out = out + self.foreground_weight * off_body
-        return out
+        return sibling_difference([self], samples, [len(samples)])
+
+    def sibling_key(self):
+        """Models with equal keys weigh a sample alike (``sibling_difference``)."""
+        return (self.shape, self._channels, self.anchor_share, self.zero_mean_share,
+                self.foreground_weight)
 
     def adapt(self, sample, rate):
         """Linear weighting: adapted = (1 - rate) adapted + rate sample."""
@@ -487,3 +485,42 @@ def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width,
 
     return ring_search(cost_fn, joint, step=step, max_rings=max_rings, min_rings=min_rings,
                        final_step=final_step, refine_rings=refine_rings, independent=True)
+
+
+def sibling_difference(models, samples, counts):
+    """D of candidate blocks against several models with one ``sibling_key`` (a left and a
+    right limb): samples (sum(counts), rows, cols, C), the first counts[0] against models[0],
+    the next counts[1] against models[1], ...; returns (sum(counts),) float64 (S = 1 / D).
+    Everything but the comparison with each model's templates runs once for all."""
+    first = models[0]
+    k = samples.shape[0]
+    x = np.ascontiguousarray(samples, np.float32).reshape(k, -1)               # (K, N * C)
+    zero_mean = first.zero_mean_share > 0.0
+    rows = np.empty((4 if zero_mean else 2, k, x.shape[1]), np.float32)
+    if zero_mean:
+        # X - mean(X), each block's weighted mean colour removed (foreground channel kept)
+        centred = cv2.subtract(x, (x @ first._w_mean) @ first._spread)
+    start = 0
+    for model, count in zip(models, counts):
+        own = slice(start, start + count)
+        start += count
+        tiled = model._tiled_references(count)
+        # diff = |X_ij - X'_ij| per channel, for both templates                     (3)
+        cv2.absdiff(x[own], tiled[0, :count], dst=rows[0, own])
+        cv2.absdiff(x[own], tiled[1, :count], dst=rows[1, own])
+        if zero_mean:
+            # |(X - mean(X)) - (X' - mean(X'))| for both templates
+            cv2.absdiff(centred[own], tiled[2, :count], dst=rows[2, own])
+            cv2.absdiff(centred[own], tiled[3, :count], dst=rows[3, own])
+    # the weighted L1 distances (R, K) of equations 3-5, mixed into D
+    dist = (rows.reshape(-1, x.shape[1]) @ first._w_flat).reshape(len(rows), k)
+    out = first._mix @ dist.astype(np.float64)
+    if first.foreground_weight > 0.0 and first._channels > 3:
+        # share of the middle line lying on background colours (p_fg < 1/2), hinged so a
+        # block is never pulled towards the body's bulk, only pushed off the background
+        # (p_fg >= 0 and the middle weights sum to 1, so the share
+        # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
+        fg = np.minimum(np.take(x, first._fg_middle, axis=1), 0.5)
+        off_body = 1.0 - 2.0 * (fg @ first._w_middle)
+        out = out + first.foreground_weight * off_body
+    return out

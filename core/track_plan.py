@@ -68,6 +68,24 @@ PARTS = (
 )
 
 
+def _stages(parts):
+    """Part indices grouped by when their anchor is known: stage 0 the head block, then each
+    part one stage after the part whose tip is its anchor (the chest is placed with the
+    pelvis). Parts of one stage do not depend on each other (sibling limbs)."""
+    found_in = {"head_top": -1, "chest": None}
+    stage_of = []
+    for part in parts:
+        anchor = "pelvis" if part.anchor == "chest" else part.anchor
+        stage_of.append(found_in[anchor] + 1)
+        found_in[part.tip] = stage_of[-1]
+    return tuple(tuple(i for i, s in enumerate(stage_of) if s == stage)
+                 for stage in range(max(stage_of) + 1))
+
+
+# (head,), (trunk,), (shoulders, hips), (elbows, knees), (wrists, ankles) as indices of PARTS
+STAGES = _stages(PARTS)
+
+
 def anatomical_length(a, b):
     """Distance between two joints of the unit-height rest pose (fractions of the height)."""
     return math.dist(REST_POSE_UNIT[a], REST_POSE_UNIT[b])

@@ -35,12 +35,13 @@ from .errors import VidmocapError
 from .formats import Tracks
 from .kalman import ConstantAccelerationKalman
 from .limb_fold import fold_hinge
-from .morph_block import (BlockModel, BlockShape, sample_block, search_anchored_block,
-                          search_free_block, search_middle_joint)
+from .morph_block import (BlockModel, BlockShape, sample_block, search_free_block,
+                          search_middle_joint)
+from .sibling_search import AnchoredSearch, search_anchored_blocks
 from .skeleton import JOINT_INDEX, JOINTS
 from .track_colour import ForegroundModel, body_mask
 from .track_flow import BodyFlow
-from .track_plan import PARTS, anatomical_length
+from .track_plan import PARTS, STAGES, anatomical_length
 from .track_geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
                              to_trunk, trunk_frame, unit)
 from .tracker_options import TrackerOptions
@@ -269,27 +270,27 @@ class TrackingRun:
         dvals = np.full(len(JOINTS), np.nan)
         blocks = {}
         priors = {}
-        for state, pred in zip(self.parts, predictions):
-            part = state.part
-            typical = state.typical(15.0)
-            step = max(1.0, o.step_ratio * state.length_px * scale)
-            radius = o.search_scale * part.search_ratio * state.length_px * scale
-            max_rings = int(np.ceil(radius / step))
-            width = (None if part.width_follows_length else state.width_px * scale)
-            ratio = part.width_ratio
-            if state.anchor == HEAD_TOP and HEAD_TOP not in fixed:
-                prior = self._prior(state, pred - offset, scale, typical)
-                result = search_free_block(
-                    work, state.model, anchor=pred - offset, theta=state.prev_theta,
-                    length=state.prev_length, width_per_length=ratio, step=step,
-                    max_rings=max_rings, min_rings=o.min_rings, final_step=o.final_step_px,
-                    refine_rings=o.refine_rings,
-                    extra_cost=lambda pts, th, ln, prior=prior: prior(pts, th, ln))
-                theta, length = result.extra
-                pos[HEAD_TOP] = result.point + offset
-                pos[NECK] = pos[HEAD_TOP] + length * unit(theta)
-                prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
-            else:
+        for stage in STAGES:
+            # the parts of a stage hang from joints already found: their searches are set
+            # up, run together (sibling_search), then finished one by one
+            planned, searches = [], []
+            for state, pred in ((self.parts[i], predictions[i]) for i in stage):
+                part = state.part
+                typical = state.typical(15.0)
+                step = max(1.0, o.step_ratio * state.length_px * scale)
+                radius = o.search_scale * part.search_ratio * state.length_px * scale
+                max_rings = int(np.ceil(radius / step))
+                width = (None if part.width_follows_length else state.width_px * scale)
+                walk = dict(step=step, max_rings=max_rings, min_rings=o.min_rings,
+                            final_step=o.final_step_px, refine_rings=o.refine_rings)
+                if state.anchor == HEAD_TOP and HEAD_TOP not in fixed:
+                    prior = self._prior(state, pred - offset, scale, typical)
+                    result = search_free_block(
+                        work, state.model, anchor=pred - offset, theta=state.prev_theta,
+                        length=state.prev_length, width_per_length=part.width_ratio,
+                        extra_cost=lambda pts, th, ln, prior=prior: prior(pts, th, ln), **walk)
+                    planned.append((state, step, max_rings, width, prior, result))
+                    continue
                 anchor = (fixed[HEAD_TOP] if state.anchor == HEAD_TOP else pos[state.anchor])
                 if state.anchor == HEAD_TOP:
                     pos[HEAD_TOP] = anchor
@@ -299,44 +300,52 @@ class TrackingRun:
                 if state.tip in (JOINT_INDEX["shoulder_l"], JOINT_INDEX["shoulder_r"],
                                  JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]):
                     tip_pred = from_trunk(self._local_prev[state.tip],
-                                           trunk_frame(pos[NECK], pos[PELVIS]))
+                                          trunk_frame(pos[NECK], pos[PELVIS]))
                 tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
                 fold = self._fold_cost(state, anchor - offset, pos, offset)
                 prior = self._prior(state, tip_pred - offset, scale, typical, fold)
-                result = search_anchored_block(
-                    work, state.model, anchor=anchor - offset, tip=tip_pred - offset,
-                    width=width, width_per_length=ratio if width is None else None, step=step,
-                    max_rings=max_rings, min_rings=o.min_rings, final_step=o.final_step_px,
-                    refine_rings=o.refine_rings, extra_cost=prior)
-                theta, length = result.extra
-                pos[state.tip] = result.point + offset
+                searches.append(AnchoredSearch(
+                    state.model, anchor=anchor - offset, tip=tip_pred - offset, width=width,
+                    width_per_length=part.width_ratio if width is None else None, walk=walk,
+                    extra_cost=prior))
+                planned.append((state, step, max_rings, width, prior, None))
+            found = iter(search_anchored_blocks(work, searches))
+            for state, step, max_rings, width, prior, result in planned:
+                if result is not None:      # the free head block
+                    theta, length = result.extra
+                    pos[HEAD_TOP] = result.point + offset
+                    pos[NECK] = pos[HEAD_TOP] + length * unit(theta)
+                else:
+                    result = next(found)
+                    theta, length = result.extra
+                    pos[state.tip] = result.point + offset
                 prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
-            dvals[state.tip] = (result.cost - prior_cost if np.isfinite(result.cost)
-                                else np.inf)
-            if flow_offsets is not None and state.anchor != HEAD_TOP:
-                # the second measurement of the tip: its flow-carried offset from the anchor
-                by_flow = pos[state.anchor] + flow_offsets[state.tip]
-                pos[state.tip] += self.options.flow_share * (by_flow - pos[state.tip])
-            pos[state.tip] = np.clip(pos[state.tip], -0.5, self._limit)
-            pos[HEAD_TOP] = np.clip(pos[HEAD_TOP], -0.5, self._limit)
-            if state.tip in fixed:
-                pos[state.tip] = fixed[state.tip]
-            if state.tip == NECK and NECK in fixed:
-                pos[NECK] = fixed[NECK]
-            a = pos[state.anchor]
-            delta = pos[state.tip] - a
-            theta = float(np.arctan2(delta[1], delta[0]))
-            length = max(float(np.hypot(*delta)), 1e-3)
-            w = length * ratio if width is None else width
-            blocks[state.tip] = (theta, length, w)
-            priors[state.tip] = (prior, step, max_rings, state)
-            mid = state.anchor
-            if (o.refine_middle_joints and mid in MIDDLE_JOINTS and mid not in fixed
-                    and state.tip not in fixed):
-                self._refine_middle(work, offset, pos, blocks, priors, mid, state)
-            if state.tip == PELVIS:
-                trunk = trunk_frame(pos[NECK], pos[PELVIS])
-                pos[CHEST] = fixed.get(CHEST, from_trunk(self.chest_local, trunk))
+                dvals[state.tip] = (result.cost - prior_cost if np.isfinite(result.cost)
+                                    else np.inf)
+                if flow_offsets is not None and state.anchor != HEAD_TOP:
+                    # the second measurement of the tip: its flow-carried offset from the anchor
+                    by_flow = pos[state.anchor] + flow_offsets[state.tip]
+                    pos[state.tip] += self.options.flow_share * (by_flow - pos[state.tip])
+                pos[state.tip] = np.clip(pos[state.tip], -0.5, self._limit)
+                pos[HEAD_TOP] = np.clip(pos[HEAD_TOP], -0.5, self._limit)
+                if state.tip in fixed:
+                    pos[state.tip] = fixed[state.tip]
+                if state.tip == NECK and NECK in fixed:
+                    pos[NECK] = fixed[NECK]
+                a = pos[state.anchor]
+                delta = pos[state.tip] - a
+                theta = float(np.arctan2(delta[1], delta[0]))
+                length = max(float(np.hypot(*delta)), 1e-3)
+                w = length * state.part.width_ratio if width is None else width
+                blocks[state.tip] = (theta, length, w)
+                priors[state.tip] = (prior, step, max_rings, state)
+                mid = state.anchor
+                if (o.refine_middle_joints and mid in MIDDLE_JOINTS and mid not in fixed
+                        and state.tip not in fixed):
+                    self._refine_middle(work, offset, pos, blocks, priors, mid, state)
+                if state.tip == PELVIS:
+                    trunk = trunk_frame(pos[NECK], pos[PELVIS])
+                    pos[CHEST] = fixed.get(CHEST, from_trunk(self.chest_local, trunk))
         return pos, dvals, blocks
 
     def _refine_middle(self, work, offset, pos, blocks, priors, mid, lower_state):

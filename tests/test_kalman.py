@@ -53,3 +53,25 @@ def test_reset_restarts_at_a_keyframe():
     kf.reset((10.0, 20.0))
     np.testing.assert_allclose(kf.x, [10, 20, 0, 0, 0, 0])
     np.testing.assert_allclose(kf.P[:2, :2], 2.0 * np.eye(2))
+
+
+def test_selections_by_h_equal_the_textbook_products(rng):
+    """predict / update read x[:2], P[:, :2], P[:2, :2] where the equations multiply by H: the
+    same numbers as the full products, bit for bit, over a seeded run with varying R."""
+    kf = ConstantAccelerationKalman((4.0, -3.0), q=0.5, r=1.0, p0=1.0)
+    F, G, H = transition_matrices()
+    x, P = kf.x.copy(), kf.P.copy()
+    for step in range(40):
+        z = rng.normal(0.0, 5.0, 2)
+        r = None if step % 3 else 100.0
+        kf.predict()
+        x = F @ x
+        P = F @ P @ F.T + G @ (0.5 * np.eye(2)) @ G.T
+        kf.update(z, r=r)
+        R = np.eye(2) * (1.0 if r is None else r)
+        K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        x = x + K @ (z - H @ x)
+        P = (np.eye(6) - K @ H) @ P
+        np.testing.assert_array_equal(kf.x, x)
+        np.testing.assert_array_equal(kf.P, P)
+        np.testing.assert_array_equal(kf.position, H @ x)

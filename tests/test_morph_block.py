@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from core.morph_block import (BlockModel, BlockShape, block_difference, block_grids,
-                              region_weights, ring_offsets, ring_search, sample_block,
-                              search_anchored_block, search_free_block, similarity)
+                              region_weights, ring_offsets, ring_search, rings_up_to,
+                              sample_block, search_anchored_block, search_free_block,
+                              similarity)
 
 
 def textured_image(rng, size=(200, 240)):
@@ -220,3 +221,32 @@ def test_foreground_channel_penalises_blocks_on_background():
     off_body[..., 1, 3] = 0.0   # the middle line lies on background colours
     assert model.difference(on_body)[0] == pytest.approx(0.0)
     assert model.difference(off_body)[0] == pytest.approx(40.0)
+
+
+def test_rings_up_to_stacks_the_rings_in_order():
+    stacked = rings_up_to(3)
+    assert stacked.shape == (49, 2) and not stacked.flags.writeable
+    np.testing.assert_array_equal(stacked, np.vstack([ring_offsets(r) for r in range(4)]))
+
+
+@pytest.mark.parametrize("zero_mean_share", [0.0, 0.3])
+def test_adapted_model_equals_a_model_built_from_its_templates(rng, zero_mean_share):
+    """The tiled references refilled in place after adapting and after a keyframe reset give
+    bit for bit the D of a model made afresh with the same two templates."""
+    shape = BlockShape(rows=7, cols=4, centre_weight=2.0, margin_weight=1.0)
+    first = rng.uniform(0, 255, (7, 4, 4)).astype(np.float32)
+    first[..., 3] = rng.uniform(0, 1, (7, 4))
+    options = dict(anchor_share=0.5, zero_mean_share=zero_mean_share, foreground_weight=30.0)
+    model = BlockModel(shape, first, **options)
+    samples = rng.uniform(0, 255, (12, 7, 4, 4)).astype(np.float32)
+    samples[..., 3] = rng.uniform(0, 1, (12, 7, 4))
+    model.difference(samples)          # the tiles now hold 12 candidates
+    for step in range(3):
+        model.adapt(samples[step], 0.2)
+        fresh = BlockModel(shape, model.first, **options)
+        fresh.reset_adapted(model.adapted)
+        np.testing.assert_array_equal(model.difference(samples), fresh.difference(samples))
+    model.reset_adapted(samples[5], first_share=0.5)
+    fresh = BlockModel(shape, model.first, **options)
+    fresh.reset_adapted(model.adapted)
+    np.testing.assert_array_equal(model.difference(samples[:8]), fresh.difference(samples[:8]))
