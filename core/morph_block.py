@@ -234,7 +234,7 @@ def ring_walk(centre, *, step, max_rings, min_rings=1, final_step=0.25, refine_r
     first = rings_up_to(batched)
     costs, extras = yield centre + first * step, 0
     inner = (2 * min_rings + 1) ** 2  # rings 0..min_rings: the first (2 r + 1)^2 points
-    k = int(np.argmin(costs[:inner]))
+    k = int(costs[:inner].argmin())
     best_point, best_cost = centre + first[k] * step, float(costs[k])
     best_extra = None if extras is None else extras[k]
     evaluated = len(first)
@@ -242,7 +242,7 @@ def ring_walk(centre, *, step, max_rings, min_rings=1, final_step=0.25, refine_r
     walk_on = True
     if batched > min_rings:
         rings = batched
-        k = inner + int(np.argmin(costs[inner:]))
+        k = inner + int(costs[inner:].argmin())
         walk_on = costs[k] < best_cost  # else a whole ring without a better similarity
         if walk_on:
             best_point, best_cost = centre + first[k] * step, float(costs[k])
@@ -252,7 +252,7 @@ def ring_walk(centre, *, step, max_rings, min_rings=1, final_step=0.25, refine_r
         costs, extras = yield centre + offsets * step, 0
         evaluated += len(offsets)
         rings = r
-        k = int(np.argmin(costs))
+        k = int(costs.argmin())
         if costs[k] >= best_cost:
             break  # a whole ring without a better similarity: stop (section 3.1)
         best_point, best_cost = centre + offsets[k] * step, float(costs[k])
@@ -264,7 +264,7 @@ def ring_walk(centre, *, step, max_rings, min_rings=1, final_step=0.25, refine_r
             offsets = ring_offsets(r)
             costs, extras = yield around + offsets * level_step, level
             evaluated += len(offsets)
-            k = int(np.argmin(costs))
+            k = int(costs.argmin())
             if costs[k] >= best_cost:
                 break
             best_point, best_cost = around + offsets[k] * level_step, float(costs[k])
@@ -520,7 +520,7 @@ def sibling_difference(models, samples, counts):
         # block is never pulled towards the body's bulk, only pushed off the background
         # (p_fg >= 0 and the middle weights sum to 1, so the share
         # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
-        fg = np.minimum(np.take(x, first._fg_middle, axis=1), 0.5)
+        fg = np.minimum(x.take(first._fg_middle, axis=1), 0.5)
         off_body = 1.0 - 2.0 * (fg @ first._w_middle)
         out = out + first.foreground_weight * off_body
     return out

@@ -62,4 +62,4 @@ class ForegroundModel:
 
     def probability(self, image_u8):
         """(H, W) float32 foreground probability of every pixel."""
-        return np.take(self.lut, bin_index(image_u8))
+        return self.lut.take(bin_index(image_u8))

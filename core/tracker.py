@@ -228,9 +228,9 @@ class TrackingRun:
 
         def cost(points, thetas, lengths):
             d = points - pred
-            out = (c_pred * np.einsum("ij,ij->i", d, d) + c_len * (lengths - prev_length) ** 2
+            out = (c_pred * np.add.reduce(d * d, axis=1) + c_len * (lengths - prev_length) ** 2
                    + c_ref * np.log(np.maximum(lengths, 1e-3) / reference) ** 2)
-            if lengths.min() < lo or lengths.max() > hi:
+            if np.minimum.reduce(lengths) < lo or np.maximum.reduce(lengths) > hi:
                 out[(lengths < lo) | (lengths > hi)] = np.inf
             if fold is not None:
                 out += typical * fold(points)
@@ -326,8 +326,8 @@ class TrackingRun:
                     # the second measurement of the tip: its flow-carried offset from the anchor
                     by_flow = pos[state.anchor] + flow_offsets[state.tip]
                     pos[state.tip] += self.options.flow_share * (by_flow - pos[state.tip])
-                pos[state.tip] = np.clip(pos[state.tip], -0.5, self._limit)
-                pos[HEAD_TOP] = np.clip(pos[HEAD_TOP], -0.5, self._limit)
+                pos[state.tip] = np.minimum(np.maximum(pos[state.tip], -0.5), self._limit)
+                pos[HEAD_TOP] = np.minimum(np.maximum(pos[HEAD_TOP], -0.5), self._limit)
                 if state.tip in fixed:
                     pos[state.tip] = fixed[state.tip]
                 if state.tip == NECK and NECK in fixed:
