@@ -3,7 +3,7 @@
 Once the trunk is found, the four limbs are independent chains: the left and the right
 shoulder (and hip, elbow, knee, wrist, ankle) are searched from joints already known, with
 costs that do not depend on each other. ``search_anchored_blocks`` walks their search paths
-(``morph_block.ring_walk``) in lock-step and evaluates each round's candidates of all of them
+(``search_path.ring_walk``) in lock-step and evaluates each round's candidates of all of them
 together: one ``block_grids``, one ``cv2.remap`` and one ``sibling_difference`` per block
 shape instead of one each per search. Each search finds what ``search_anchored_block`` finds
 on its own: the same path, the same candidates and costs.
@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .morph_block import block_grids, ring_walk, sample_blocks, sibling_difference
+from .morph_block import block_grids, sample_blocks, sibling_difference
+from .search_path import ring_walk
 
 
 @dataclass
