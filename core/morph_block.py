@@ -199,8 +199,8 @@ class BlockModel:
         self._middle_cols = slice((shape.cols - 1) // 2, shape.cols // 2 + 1)
         # weight of each middle-line sample: (rows, middle columns), sums to 1
         self._w_middle = (middle / middle.sum())[:, self._middle_cols].ravel()
-        # where the foreground channel of each middle-line sample sits in a flattened block
-        # (rows x middle columns, row by row, as ``_w_middle``)
+        # where the last channel (the foreground probability, when there are 4) of each
+        # middle-line sample sits in a flattened block (row by row, as ``_w_middle``)
         flat = np.arange(shape.rows * shape.cols * self._channels).reshape(
             shape.rows, shape.cols, self._channels)
         self._fg_middle = flat[:, self._middle_cols, -1].ravel()
