@@ -1,4 +1,4 @@
-"""The morph-block similarity of the paper's equations 3-5 and the search path of figure 4.
+"""The morph-block similarity of the paper's equations 3-5 and the block searches.
 
 A feature morph-block A = {(x, y), m, n, theta} (section 3.1, figure 5): (x, y) is where one side
 of the block meets its middle line (the anchor joint), m the block's height along the middle line,
@@ -17,9 +17,7 @@ difference per sub-pixel, comparable between blocks of different sizes. Optional
 is computed on zero-mean colours (each block's mean colour removed), which survives changes of
 lighting.
 
-The search (figure 4) visits square rings of growing radius around a predicted point and stops
-when a whole ring brings no better similarity; it then repeats at half the step around the best
-point down to a sub-pixel step.
+The free, anchored and middle-joint block searches walk figure 4's path (``search_path``).
 """
 
 import functools
@@ -27,6 +25,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from .search_path import ring_search
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,10 @@ def block_grids(anchor, theta, length, width, shape):
     from -n/2 to +n/2 across it. Returns map_x, map_y: (K * rows, cols) float32.
     """
     anchor = np.asarray(anchor, np.float64).reshape(-1, 2)
-    k = max(len(anchor), np.size(theta), np.size(length), np.size(width))
+    theta = np.asarray(theta, np.float64)
+    length = np.asarray(length, np.float64)
+    width = np.asarray(width, np.float64)
+    k = max(len(anchor), theta.size, length.size, width.size)
     cos_t, sin_t = np.cos(theta), np.sin(theta)
     # t_i = i / (rows - 1) * (1 + e) m,   s_j = (j / (cols - 1) - 1/2) n
     # u = (cos theta, sin theta) along the middle line, v = (-sin theta, cos theta) across it
@@ -148,98 +151,6 @@ def similarity(difference, floor=1e-6):
     return 1.0 / np.maximum(difference, floor)
 
 
-@functools.lru_cache(maxsize=128)
-def ring_offsets(radius):
-    """Integer offsets (N, 2) on the square ring at Chebyshev distance ``radius`` (figure 4).
-
-    Ring 0 is the centre; ring r holds 8 r points, in spiral (clockwise from the top-left) order.
-    The array is cached and read-only.
-    """
-    if radius == 0:
-        out = np.zeros((1, 2))
-        out.flags.writeable = False
-        return out
-    r = radius
-    top = [(dx, -r) for dx in range(-r, r)]
-    right = [(r, dy) for dy in range(-r, r)]
-    bottom = [(dx, r) for dx in range(r, -r, -1)]
-    left = [(-r, dy) for dy in range(r, -r, -1)]
-    out = np.array(top + right + bottom + left, dtype=np.float64)
-    out.flags.writeable = False
-    return out
-
-
-@dataclass
-class SearchResult:
-    """Best point (2,), its cost (lower is better), the extra values cost_fn returned for it,
-    the number of candidates evaluated and the rings walked at the coarsest step."""
-    point: np.ndarray
-    cost: float
-    extra: object
-    evaluated: int
-    rings: int
-
-
-def ring_search(cost_fn, centre, *, step, max_rings, min_rings=1, final_step=0.25,
-                refine_rings=2, independent=False):
-    """Search path of figure 4 with the paper's stopping rule, then coarse-to-fine refinement.
-
-    cost_fn(points (K, 2), level) -> (costs (K,), extras (K, ...) array or None); lower cost is
-    better (cost = 1 / S); ``level`` is 0 on the coarse walk and n on the n-th halving of the
-    step. Rings of growing radius (``step`` pixels apart) are visited around ``centre``; after
-    ring ``min_rings`` the walk stops as soon as one whole ring brings no better cost, or at
-    ``max_rings``. The search then repeats around the best point with the step halved (at most
-    ``refine_rings`` rings, same stopping rule) until the step is below ``final_step``.
-    independent: cost_fn's values do not depend on its earlier calls; ring min_rings + 1,
-    which the walk always visits, is then evaluated in the same call as rings 0..min_rings
-    (fewer calls, the same result).
-    """
-    centre = np.asarray(centre, np.float64).reshape(2)
-    min_rings = min(min_rings, max_rings)
-    batched = min(min_rings + 1, max_rings) if independent else min_rings
-    first = np.vstack([ring_offsets(r) for r in range(batched + 1)])
-    costs, extras = cost_fn(centre + first * step, 0)
-    inner = (2 * min_rings + 1) ** 2  # rings 0..min_rings: the first (2 r + 1)^2 points
-    k = int(np.argmin(costs[:inner]))
-    best_point, best_cost = centre + first[k] * step, float(costs[k])
-    best_extra = None if extras is None else extras[k]
-    evaluated = len(first)
-    rings = min_rings
-    walk_on = True
-    if batched > min_rings:
-        rings = batched
-        k = inner + int(np.argmin(costs[inner:]))
-        walk_on = costs[k] < best_cost  # else a whole ring without a better similarity
-        if walk_on:
-            best_point, best_cost = centre + first[k] * step, float(costs[k])
-            best_extra = None if extras is None else extras[k]
-    for r in range(batched + 1, max_rings + 1 if walk_on else 0):
-        offsets = ring_offsets(r)
-        costs, extras = cost_fn(centre + offsets * step, 0)
-        evaluated += len(offsets)
-        rings = r
-        k = int(np.argmin(costs))
-        if costs[k] >= best_cost:
-            break  # a whole ring without a better similarity: stop (section 3.1)
-        best_point, best_cost = centre + offsets[k] * step, float(costs[k])
-        best_extra = None if extras is None else extras[k]
-    level_step, level = step / 2.0, 1
-    while level_step >= final_step:
-        around = best_point.copy()
-        for r in range(1, refine_rings + 1):
-            offsets = ring_offsets(r)
-            costs, extras = cost_fn(around + offsets * level_step, level)
-            evaluated += len(offsets)
-            k = int(np.argmin(costs))
-            if costs[k] >= best_cost:
-                break
-            best_point, best_cost = around + offsets[k] * level_step, float(costs[k])
-            best_extra = None if extras is None else extras[k]
-        level_step, level = level_step / 2.0, level + 1
-    return SearchResult(point=best_point, cost=best_cost, extra=best_extra, evaluated=evaluated,
-                        rings=rings)
-
-
 class BlockModel:
     """The colour model of one body part: the first-frame template kept as an anchor beside a
     template adapted by linear weighting (section 3.1, "linear weight to update the colour model").
@@ -275,6 +186,9 @@ class BlockModel:
         # weighted mean colour of a flattened block: (N*C,) @ (N*C, C) -> (C,), 0 for fg
         colour_eye = np.diag((np.arange(self._channels) < 3).astype(np.float32))
         self._w_mean = np.kron(wn[:, None], colour_eye).astype(np.float32)      # (N*C, C)
+        # the mean colours (K, C) back onto every sample of a flattened block: (K, C) @ this
+        # (C, N*C) of ones and zeros (each product with 1 exact, so an exact copy)
+        self._spread = np.tile(np.eye(self._channels, dtype=np.float32), shape.rows * shape.cols)
         # D = a D(first) + (1 - a) D(adapted), each (1 - z) D(plain) + z D(zero-mean): the
         # four L1 distances (plain first, plain adapted, zero-mean first, zero-mean adapted)
         a, z = self.anchor_share, self.zero_mean_share
@@ -285,21 +199,29 @@ class BlockModel:
         self._middle_cols = slice((shape.cols - 1) // 2, shape.cols // 2 + 1)
         # weight of each middle-line sample: (rows, middle columns), sums to 1
         self._w_middle = (middle / middle.sum())[:, self._middle_cols].ravel()
+        # where the last channel (the foreground probability, when there are 4) of each
+        # middle-line sample sits in a flattened block (row by row, as ``_w_middle``)
+        flat = np.arange(shape.rows * shape.cols * self._channels).reshape(
+            shape.rows, shape.cols, self._channels)
+        self._fg_middle = flat[:, self._middle_cols, -1].ravel()
+        references = 4 if self.zero_mean_share > 0.0 else 2
+        self._tiled = np.empty((references, 0, flat.size), np.float32)
         self._stack_templates()
 
-    def _stack_templates(self):
-        n = self.shape.rows * self.shape.cols
+    def _stack_templates(self, first_changed=True):
         templates = np.stack([self.first, self.adapted]).reshape(2, -1)        # (2, N * C)
         references = [templates]
         if self.zero_mean_share > 0.0:
             # X' - mean(X'): the templates with their weighted mean colour (equation 5's
             # weights) removed, foreground channel kept, for the zero-mean distance
-            references.append(templates - np.tile(templates @ self._w_mean, n))
+            references.append(templates - (templates @ self._w_mean) @ self._spread)
         # the references (plain first, plain adapted[, zero-mean first, zero-mean adapted]),
-        # tiled for ``cv2.absdiff`` against K candidates on the next call (capacity grows)
+        # tiled for ``cv2.absdiff`` against K candidates (the capacity grows on demand; the
+        # tiles are refilled in place, those of the first-frame template only when it changed)
         self._references = np.concatenate(references).astype(np.float32)       # (R, N * C)
-        self._tiled = np.empty((len(self._references), 0, self._references.shape[1]),
-                               np.float32)
+        if self._tiled.shape[1]:
+            changed = slice(None) if first_changed else slice(1, None, 2)      # adapted ones
+            self._tiled[changed] = self._references[changed, None, :]
 
     def _tiled_references(self, k):
         """(R, >= K, N * C) float32: each reference repeated for K candidates."""
@@ -309,37 +231,17 @@ class BlockModel:
 
     def difference(self, samples):
         """D (K,) of candidate blocks (K, rows, cols, C) against the model (S = 1 / D)."""
-        k = samples.shape[0]
-        n = self.shape.rows * self.shape.cols
-        x = np.ascontiguousarray(samples, np.float32).reshape(k, -1)           # (K, N * C)
-        tiled = self._tiled_references(k)
-        rows = np.empty((len(tiled), k, x.shape[1]), np.float32)
-        # diff = |X_ij - X'_ij| per channel, for both templates                 (3)
-        cv2.absdiff(x, tiled[0, :k], dst=rows[0])
-        cv2.absdiff(x, tiled[1, :k], dst=rows[1])
-        if len(tiled) == 4:
-            # X - mean(X), each block's weighted mean colour removed (foreground channel kept)
-            centred = x - np.repeat((x @ self._w_mean)[:, None, :], n, axis=1).reshape(k, -1)
-            # |(X - mean(X)) - (X' - mean(X'))| for both templates
-            cv2.absdiff(centred, tiled[2, :k], dst=rows[2])
-            cv2.absdiff(centred, tiled[3, :k], dst=rows[3])
-        # the weighted L1 distances (R, K) of equations 3-5, mixed into D
-        dist = (rows.reshape(-1, x.shape[1]) @ self._w_flat).reshape(len(rows), k)
-        out = self._mix @ dist.astype(np.float64)
-        if self.foreground_weight > 0.0 and self._channels > 3:
-            # share of the middle line lying on background colours (p_fg < 1/2), hinged so a
-            # block is never pulled towards the body's bulk, only pushed off the background
-            # (p_fg >= 0 and the middle weights sum to 1, so the share
-            # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
-            fg = x.reshape(samples.shape)[:, :, self._middle_cols, 3].reshape(k, -1)
-            off_body = 1.0 - 2.0 * (np.minimum(fg, 0.5) @ self._w_middle)
-            out = out + self.foreground_weight * off_body
-        return out
+        return sibling_difference([self], samples, [len(samples)])
+
+    def sibling_key(self):
+        """Models with equal keys weigh a sample alike (``sibling_difference``)."""
+        return (self.shape, self._channels, self.anchor_share, self.zero_mean_share,
+                self.foreground_weight)
 
     def adapt(self, sample, rate):
         """Linear weighting: adapted = (1 - rate) adapted + rate sample."""
         self.adapted = ((1.0 - rate) * self.adapted + rate * sample).astype(np.float32)
-        self._stack_templates()
+        self._stack_templates(first_changed=False)
 
     def reset_adapted(self, sample, first_share=0.0):
         """Start the adapted template afresh from ``sample`` (an artist's keyframe), and move
@@ -374,15 +276,15 @@ def search_free_block(image, model, *, anchor, theta, length, width_per_length, 
         lengths = best["length"] * (1.0 + grid[:, 1] * d_length * scale)
         k, v = len(points), len(grid)
         anchors = np.repeat(points, v, axis=0)
-        th = np.tile(thetas, k)
-        ln = np.tile(lengths, k)
+        th = np.broadcast_to(thetas, (k, v)).ravel()
+        ln = np.broadcast_to(lengths, (k, v)).ravel()
         map_x, map_y = block_grids(anchors, th, ln, width_per_length * ln, model.shape)
         cost = model.difference(sample_blocks(image, map_x, map_y, model.shape.rows))
         if extra_cost is not None:
             cost = cost + extra_cost(anchors, th, ln)
         cost = cost.reshape(k, v)
         pick = np.argmin(cost, axis=1)
-        per_point = cost[np.arange(k), pick]
+        per_point = cost.min(axis=1)
         i = int(np.argmin(per_point))
         if per_point[i] < best["cost"]:
             best.update(cost=float(per_point[i]), theta=float(thetas[pick[i]]),
@@ -460,3 +362,42 @@ def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width,
 
     return ring_search(cost_fn, joint, step=step, max_rings=max_rings, min_rings=min_rings,
                        final_step=final_step, refine_rings=refine_rings, independent=True)
+
+
+def sibling_difference(models, samples, counts):
+    """D of candidate blocks against several models with one ``sibling_key`` (a left and a
+    right limb): samples (sum(counts), rows, cols, C), the first counts[0] against models[0],
+    the next counts[1] against models[1], ...; returns (sum(counts),) float64 (S = 1 / D).
+    Everything but the comparison with each model's templates runs once for all."""
+    first = models[0]
+    k = samples.shape[0]
+    x = np.ascontiguousarray(samples, np.float32).reshape(k, -1)               # (K, N * C)
+    zero_mean = first.zero_mean_share > 0.0
+    rows = np.empty((4 if zero_mean else 2, k, x.shape[1]), np.float32)
+    if zero_mean:
+        # X - mean(X), each block's weighted mean colour removed (foreground channel kept)
+        centred = cv2.subtract(x, (x @ first._w_mean) @ first._spread)
+    start = 0
+    for model, count in zip(models, counts):
+        own = slice(start, start + count)
+        start += count
+        tiled = model._tiled_references(count)
+        # diff = |X_ij - X'_ij| per channel, for both templates                     (3)
+        cv2.absdiff(x[own], tiled[0, :count], dst=rows[0, own])
+        cv2.absdiff(x[own], tiled[1, :count], dst=rows[1, own])
+        if zero_mean:
+            # |(X - mean(X)) - (X' - mean(X'))| for both templates
+            cv2.absdiff(centred[own], tiled[2, :count], dst=rows[2, own])
+            cv2.absdiff(centred[own], tiled[3, :count], dst=rows[3, own])
+    # the weighted L1 distances (R, K) of equations 3-5, mixed into D
+    dist = (rows.reshape(-1, x.shape[1]) @ first._w_flat).reshape(len(rows), k)
+    out = first._mix @ dist.astype(np.float64)
+    if first.foreground_weight > 0.0 and first._channels > 3:
+        # share of the middle line lying on background colours (p_fg < 1/2), hinged so a
+        # block is never pulled towards the body's bulk, only pushed off the background
+        # (p_fg >= 0 and the middle weights sum to 1, so the share
+        # sum w clip(1 - 2 p, 0, 1) = 1 - 2 sum w min(p, 1/2))
+        fg = np.minimum(x.take(first._fg_middle, axis=1), 0.5)
+        off_body = 1.0 - 2.0 * (fg @ first._w_middle)
+        out = out + first.foreground_weight * off_body
+    return out
