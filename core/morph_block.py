@@ -302,35 +302,6 @@ def anchored_block_params(anchor, tips):
     return np.arctan2(delta[:, 1], delta[:, 0]), np.hypot(delta[:, 0], delta[:, 1])
 
 
-def search_anchored_block(image, model, *, anchor, tip, width, step, max_rings, min_rings=1,
-                          final_step=0.25, refine_rings=2, width_per_length=None,
-                          extra_cost=None):
-    """Find the tip of a block whose anchor is fixed at its tracked parent joint (section 3.2).
-
-    The search path runs over the tip (the child joint); each tip point fixes theta and m of
-    the block from ``anchor``. Width n = ``width`` px, or width_per_length * m when given.
-    extra_cost(tips (K, 2), thetas (K,), lengths (K,)) -> (K,) is added to D.
-    Returns SearchResult with point = tip and extra = (theta, length).
-    """
-    anchor = np.asarray(anchor, np.float64).reshape(2)
-
-    def cost_fn(points, level):
-        # theta and m of each block from the anchor to the candidate tip
-        extras = np.empty((len(points), 2))
-        delta = points - anchor
-        thetas = np.arctan2(delta[:, 1], delta[:, 0], out=extras[:, 0])
-        lengths = np.maximum(np.hypot(delta[:, 0], delta[:, 1]), 1e-3, out=extras[:, 1])
-        widths = width_per_length * lengths if width_per_length is not None else width
-        map_x, map_y = block_grids(anchor[None], thetas, lengths, widths, model.shape)
-        cost = model.difference(sample_blocks(image, map_x, map_y, model.shape.rows))
-        if extra_cost is not None:
-            cost = cost + extra_cost(points, thetas, lengths)
-        return cost, extras
-
-    return ring_search(cost_fn, tip, step=step, max_rings=max_rings, min_rings=min_rings,
-                       final_step=final_step, refine_rings=refine_rings, independent=True)
-
-
 def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width, lower_width,
                         step, max_rings, min_rings=1, final_step=0.25, refine_rings=2,
                         extra_cost=None):

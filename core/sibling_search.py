@@ -5,8 +5,8 @@ shoulder (and hip, elbow, knee, wrist, ankle) are searched from joints already k
 costs that do not depend on each other. ``search_anchored_blocks`` walks their search paths
 (``search_path.ring_walk``) in lock-step and evaluates each round's candidates of all of them
 together: one ``block_grids``, one ``cv2.remap`` and one ``sibling_difference`` per block
-shape instead of one each per search. Each search finds what ``search_anchored_block`` finds
-on its own: the same path, the same candidates and costs.
+shape instead of one each per search. Each search finds what it finds on its own
+(``search_anchored_block``, the one-search form): the same path, the same candidates and costs.
 """
 
 from dataclasses import dataclass
@@ -19,7 +19,7 @@ from .search_path import ring_walk
 
 @dataclass
 class AnchoredSearch:
-    """The arguments of one ``morph_block.search_anchored_block``.
+    """The arguments of one anchored block search (``search_anchored_block``).
 
     model: BlockModel; anchor, tip: (2,) pixels of the working image; width: block width n in
     pixels, or None with width_per_length (n = width_per_length x m); walk: the keyword
@@ -33,6 +33,24 @@ class AnchoredSearch:
     width_per_length: object
     walk: dict
     extra_cost: object = None
+
+
+def search_anchored_block(image, model, *, anchor, tip, width, step, max_rings, min_rings=1,
+                          final_step=0.25, refine_rings=2, width_per_length=None,
+                          extra_cost=None):
+    """Find the tip of a block whose anchor is fixed at its tracked parent joint (section 3.2).
+
+    The search path (figure 4, ``search_path.ring_walk``) runs over the tip (the child joint);
+    each tip point fixes theta and m of the block from ``anchor``. Width n = ``width`` px, or
+    width_per_length * m when given. extra_cost(tips (K, 2), thetas (K,), lengths (K,)) -> (K,)
+    is added to D. Returns SearchResult with point = tip and extra = (theta, length).
+    """
+    walk = dict(step=step, max_rings=max_rings, min_rings=min_rings, final_step=final_step,
+                refine_rings=refine_rings)
+    search = AnchoredSearch(model, anchor=np.asarray(anchor, np.float64).reshape(2), tip=tip,
+                            width=width, width_per_length=width_per_length, walk=walk,
+                            extra_cost=extra_cost)
+    return search_anchored_blocks(image, [search])[0]
 
 
 def search_anchored_blocks(image, searches):

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from core.morph_block import (BlockModel, BlockShape, block_difference, block_grids,
-                              region_weights, sample_block, search_anchored_block,
-                              search_free_block, similarity)
+                              region_weights, sample_block, search_free_block, similarity)
 from core.search_path import ring_offsets, ring_search, rings_up_to
+from core.sibling_search import search_anchored_block
 
 
 def textured_image(rng, size=(200, 240)):

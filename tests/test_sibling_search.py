@@ -4,9 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from core.morph_block import (BlockModel, BlockShape, sample_block, search_anchored_block,
-                              sibling_difference)
-from core.sibling_search import AnchoredSearch, search_anchored_blocks
+from core.morph_block import BlockModel, BlockShape, sample_block, sibling_difference
+from core.sibling_search import AnchoredSearch, search_anchored_block, search_anchored_blocks
 
 
 def four_channel_texture(rng, size=(220, 260)):
@@ -45,6 +44,7 @@ def limb_searches(rng, image):
 
 
 def test_lock_step_searches_find_what_each_search_finds_alone(rng):
+    """Four searches of two block shapes together against each one on its own."""
     image = four_channel_texture(rng)
     searches = limb_searches(rng, image)
     together = search_anchored_blocks(image, searches)
