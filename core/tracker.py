@@ -31,7 +31,6 @@ Frames are streamed from ``source.frames(first, last)``; only the joint position
 import statistics
 from collections import deque
 
-import cv2
 import numpy as np
 
 from .errors import VidmocapError
@@ -42,8 +41,8 @@ from .morph_block import (BlockModel, BlockShape, sample_block, search_free_bloc
                           search_middle_joint)
 from .sibling_search import AnchoredSearch, search_anchored_blocks
 from .skeleton import JOINT_INDEX, JOINTS
-from .track_colour import ForegroundModel, body_mask
 from .track_flow import BodyFlow
+from .track_image import marked_foreground, working_image
 from .track_loss import LossDetector
 from .track_plan import PARTS, STAGES, anatomical_length
 from .track_geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
@@ -141,8 +140,9 @@ class TrackingRun:
         self.px_per_height = pixels_per_height(xy)
         self.foreground = None
         if o.foreground_weight > 0:
-            self.foreground = self._foreground_model(image, xy)
-        work, offset = self._working_image(image, xy)
+            self.foreground = marked_foreground(image, xy, self.px_per_height,
+                                                o.presmooth_sigma)
+        work, offset = working_image(image, xy, self.foreground, o.presmooth_sigma)
         self.flow = None
         if o.flow_share > 0:
             self.flow = BodyFlow(scale=o.flow_scale)
@@ -177,46 +177,6 @@ class TrackingRun:
         keyed = np.zeros(len(JOINTS), bool)
         keyed[list(self.keyframes.get(self.first, {}))] = True
         self._append(self.first, xy.copy(), np.ones(len(JOINTS)), np.ones(len(JOINTS)), keyed)
-
-    def _foreground_model(self, image, xy):
-        """Colour model of body against background from the marked frame (track_colour); the
-        background sample reaches 1.2 torso lengths around the body."""
-        crop, offset = self._crop(image, xy, 1.2)
-        segments, widths = [], []
-        for part in PARTS:
-            a, b = xy[JOINT_INDEX[part.anchor]] - offset, xy[JOINT_INDEX[part.tip]] - offset
-            anatomical = self.px_per_height * anatomical_length(part.anchor, part.tip)
-            marked = float(np.hypot(*(b - a)))
-            segments.append((a, b))
-            widths.append(part.width_ratio * (marked if part.width_follows_length else anatomical))
-        inner = body_mask(crop.shape[:2], segments, widths, 0.6)
-        outer = body_mask(crop.shape[:2], segments, widths, 2.0)
-        return ForegroundModel(crop, inner, outer)
-
-    def _crop(self, image, xy, margin_ratio=0.8):
-        """Blurred uint8 crop around the body, ``margin_ratio`` torso lengths (+ 16 px) wider
-        than the skeleton on every side (the search never leaves it), and its offset."""
-        h, w = image.shape[:2]
-        margin = margin_ratio * max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 10.0) + 16.0
-        x0 = int(max(np.floor(np.min(xy[:, 0]) - margin), 0))
-        y0 = int(max(np.floor(np.min(xy[:, 1]) - margin), 0))
-        x1 = int(min(np.ceil(np.max(xy[:, 0]) + margin), w))
-        y1 = int(min(np.ceil(np.max(xy[:, 1]) + margin), h))
-        crop = image[y0:y1, x0:x1]
-        if self.options.presmooth_sigma > 0:
-            crop = cv2.GaussianBlur(crop, (0, 0), self.options.presmooth_sigma)
-        return crop, np.array([x0, y0], np.float64)
-
-    def _working_image(self, image, xy):
-        """(h, w, 3 or 4) float32 crop: colours 0..255 and, with the foreground model, the
-        foreground probability 0..1 as a 4th channel; and the crop's offset (2,) in pixels."""
-        crop, offset = self._crop(image, xy)
-        if self.foreground is None:
-            return crop.astype(np.float32), offset
-        # B, G, R and a 4th channel (255, overwritten) in one pass, then the probability
-        work = cv2.cvtColor(crop, cv2.COLOR_BGR2BGRA).astype(np.float32)
-        work[..., 3] = self.foreground.probability(crop)
-        return work, offset
 
     # -- one frame ---------------------------------------------------------------------------
 
@@ -411,7 +371,7 @@ class TrackingRun:
     def _track(self, number, image):
         o = self.options
         prev = self.xy[-1]
-        work, offset = self._working_image(image, prev)
+        work, offset = working_image(image, prev, self.foreground, self.options.presmooth_sigma)
         scale = self._body_scale(prev)
         prev_trunk = trunk_frame(prev[NECK], prev[PELVIS])
         self._local_prev = {j: to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
