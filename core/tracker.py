@@ -142,7 +142,7 @@ class TrackingRun:
         if o.foreground_weight > 0:
             self.foreground = marked_foreground(image, xy, self.px_per_height,
                                                 o.presmooth_sigma)
-        work, offset = working_image(image, xy, self.foreground, o.presmooth_sigma)
+        work, offset = self._working_image(image, xy)
         self.flow = None
         if o.flow_share > 0:
             self.flow = BodyFlow(scale=o.flow_scale)
@@ -177,6 +177,10 @@ class TrackingRun:
         keyed = np.zeros(len(JOINTS), bool)
         keyed[list(self.keyframes.get(self.first, {}))] = True
         self._append(self.first, xy.copy(), np.ones(len(JOINTS)), np.ones(len(JOINTS)), keyed)
+
+    def _working_image(self, image, xy):
+        """The search's image around the body at xy and its offset (core.track_image)."""
+        return working_image(image, xy, self.foreground, self.options.presmooth_sigma)
 
     # -- one frame ---------------------------------------------------------------------------
 
@@ -371,7 +375,7 @@ class TrackingRun:
     def _track(self, number, image):
         o = self.options
         prev = self.xy[-1]
-        work, offset = working_image(image, prev, self.foreground, self.options.presmooth_sigma)
+        work, offset = self._working_image(image, prev)
         scale = self._body_scale(prev)
         prev_trunk = trunk_frame(prev[NECK], prev[PELVIS])
         self._local_prev = {j: to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
