@@ -266,7 +266,7 @@ class TrackingRun:
                     result = search_free_block(
                         work, state.model, anchor=pred - offset, theta=state.prev_theta,
                         length=state.prev_length, width_per_length=part.width_ratio,
-                        extra_cost=lambda pts, th, ln, prior=prior: prior(pts, th, ln), **walk)
+                        extra_cost=prior, **walk)
                     planned.append((state, step, max_rings, width, prior, result))
                     continue
                 anchor = (fixed[HEAD_TOP] if state.anchor == HEAD_TOP else pos[state.anchor])
