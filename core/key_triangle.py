@@ -142,6 +142,36 @@ def limb_facing_cost(xy, key, confidence):
     return cost
 
 
+def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None):
+    """The candidate chosen on every frame: path (F,) int into keys (F, S, 3, 3), candidate
+    key triangles in camera space m, given their own costs unary (F, S).
+
+    Viterbi (core.depth_choice) with, per candidate, an upright body (UPRIGHT_WEIGHT), the
+    limbs' 2D bends (limb_facing_cost, FACING_WEIGHT) and, with ``torso_axes`` (F, 3, 3), the
+    turn away from them (TORSO_WEIGHT); between frames the second difference of the body's
+    axes (TURN_SIGMA_RAD_PER_S2 at ``fps`` frames per second). xy (F, 16, 2) px, confidence
+    (F, 16).
+    """
+    unary = unary.copy()
+    axes = np.empty_like(keys)
+    for s in range(keys.shape[1]):
+        left, up = body_axes(keys[:, s])
+        axes[:, s] = np.stack([left, up, np.cross(left, up)], axis=1)
+        # upright: the body's up against the image's up (-y)
+        unary[:, s] += UPRIGHT_WEIGHT * (1.0 + up[:, 1])
+        unary[:, s] += FACING_WEIGHT * limb_facing_cost(xy, keys[:, s], confidence)
+        if torso_axes is not None:
+            # the angle between two frames of axes: trace(A B^T) = 1 + 2 cos(angle)
+            cosine = 0.5 * (np.einsum("fij,fij->f", axes[:, s], torso_axes) - 1.0)
+            unary[:, s] += TORSO_WEIGHT * (1.0 - cosine)
+    # continuity of the body's turn, not of the joints' positions: a small image triangle's
+    # depth jitters by tens of centimetres from frame to frame, its turn much less; a turn's
+    # angular acceleration a over one frame of dt = 1 / fps turns the axes by a dt^2
+    path, _cost = depth_choice.viterbi_second_order(axes, unary,
+                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2)
+    return path
+
+
 def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, frame_numbers,
                          fps=30.0, torso_axes=None):
     """The key triangle on every frame chosen over the whole clip: (F, 3, 3) camera space m.
@@ -176,26 +206,7 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
             states[t, s] = found[min(s, len(found) - 1)]
             # padding repeats the last candidate at a prohibitive cost
             unary[t, s] = 0.0 if s < len(found) else 1e6
-    for s in range(count):
-        _left, up = body_axes(states[:, s])
-        # upright: the body's up against the image's up (-y)
-        unary[:, s] += UPRIGHT_WEIGHT * (1.0 + up[:, 1])
-        unary[:, s] += FACING_WEIGHT * limb_facing_cost(xy, states[:, s], confidence)
-        if torso_axes is not None:
-            # the angle between two frames of axes: trace(A B^T) = 1 + 2 cos(angle)
-            left, up = body_axes(states[:, s])
-            own = np.stack([left, up, np.cross(left, up)], axis=1)
-            cosine = 0.5 * (np.einsum("fij,fij->f", own, torso_axes) - 1.0)
-            unary[:, s] += TORSO_WEIGHT * (1.0 - cosine)
-    # continuity of the body's turn, not of the joints' positions: a small image triangle's
-    # depth jitters by tens of centimetres from frame to frame, its turn much less
-    axes = np.empty_like(states)
-    for s in range(count):
-        left, up = body_axes(states[:, s])
-        axes[:, s] = np.stack([left, up, np.cross(left, up)], axis=1)
-    # a turn's angular acceleration a over one frame of dt = 1 / fps turns the axes by a dt^2
-    path, _cost = depth_choice.viterbi_second_order(axes, unary,
-                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2)
+    path = choose_body_turn(states, unary, xy, confidence, fps=fps, torso_axes=torso_axes)
     chest_rays = np.concatenate([(key_xy[:, 2] - principal_point) / focal_px,
                                  np.ones((len(xy), 1))], axis=1)
     return smooth_key_triangles(states[np.arange(len(xy)), path], model, chest_rays, fps)

@@ -31,12 +31,10 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from . import depth_choice
 from .calibrate import key_triangle_model
 from .camera import intrinsic_matrix
 from .errors import VidmocapError
-from .key_triangle import (FACING_WEIGHT, TURN_SIGMA_RAD_PER_S2, UPRIGHT_WEIGHT, body_axes,
-                           limb_facing_cost, smooth_turns)
+from .key_triangle import choose_body_turn, smooth_turns
 from .skeleton import JOINT_INDEX, REST_POSE_UNIT
 
 # the torso's points; the first three are the key triangle's rows (core.skeleton.KEY_TRIANGLE)
@@ -223,26 +221,18 @@ def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps
     triangle's choice compares (core.key_triangle.body_axes).
 
     xy (F, 16, 2) px, confidence (F, 16) in [0, 1], lengths {bone or "shoulder_width": m}.
-    frame_candidates per frame; Viterbi over them (core.depth_choice.viterbi_second_order on
-    the body's axes, as core.key_triangle.choose_key_triangles) with per-frame costs: the
-    robust reprojection cost (REPROJECTION_WEIGHT), an upright body and the limbs' 2D bends;
-    then core.key_triangle.smooth_turns. fps: the clip's frame rate (frames per second).
+    frame_candidates per frame; chosen over the clip by core.key_triangle.choose_body_turn
+    (as the key triangle's candidates are) with the robust reprojection cost
+    (REPROJECTION_WEIGHT) as their own cost; then core.key_triangle.smooth_turns. fps: the clip's frame rate (frames per second).
     """
     model = torso_model(lengths)
     rotations, translations, costs = frame_candidates(xy, confidence, model, focal_px,
                                                       principal_point)
-    frames, count = costs.shape
+    frames = len(costs)
     unary = np.where(np.isfinite(costs), REPROJECTION_WEIGHT * costs, 1e6)
-    axes = np.empty((frames, count, 3, 3))
-    for s in range(count):
-        key = np.einsum("fij,kj->fki", rotations[:, s], model[:3]) + translations[:, s, None]
-        left, up = body_axes(key)
-        # upright: the body's up against the image's up (-y)
-        unary[:, s] += UPRIGHT_WEIGHT * (1.0 + up[:, 1])
-        unary[:, s] += FACING_WEIGHT * limb_facing_cost(xy, key, confidence)
-        axes[:, s] = np.stack([left, up, np.cross(left, up)], axis=1)
-    path, _cost = depth_choice.viterbi_second_order(axes, unary,
-                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2)
+    # each candidate's key triangle (its first three points)
+    keys = np.einsum("fsij,kj->fski", rotations, model[:3]) + translations[:, :, None]
+    path = choose_body_turn(keys, unary, xy, confidence, fps=fps)
     turns = smooth_turns(rotations[np.arange(frames), path], fps)
     # the body frame's X (left) and Z (up) in the camera: columns of R
     left, up = turns[:, :, 0], turns[:, :, 2]
