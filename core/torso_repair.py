@@ -7,7 +7,9 @@ The key triangle (shoulders, chest) is a three-point pose: one shoulder the trac
 the whole body (docs/reconstruction.md, round 4: on the bench's cmu-walk a drifted right
 shoulder turns every P3P candidate upside down from frame 40 on). A torso point is taken as lost
 when it lies further from its torso neighbour than OUTLIER_RATIO times that distance's median
-over the clip, or when it is the less confident shoulder of a triangle whose shoulders' midpoint
+over the clip, when its track has no confidence (under UNKNOWN_CONFIDENCE: a track made
+outside vidmocap or edited by hand that marks the point unknown), or when it is the less
+confident shoulder of a triangle whose shoulders' midpoint
 lies below the chest (against the pelvis-to-chest direction of the image). A lost point is
 replaced by its position on the nearest frame where it was not lost, carried by the 2D
 similarity (rotation, scale, shift) that best maps the torso points kept on both frames.
@@ -23,6 +25,8 @@ TORSO_NEIGHBOUR = {"shoulder_l": "chest", "shoulder_r": "chest", "neck": "chest"
 TORSO = [JOINT_INDEX[name] for name in TORSO_NEIGHBOUR]
 # a torso point further from its neighbour than this many times the clip's median is lost
 OUTLIER_RATIO = 2.5
+# a torso point whose track has (next to) no confidence is unknown, hence lost
+UNKNOWN_CONFIDENCE = 0.01
 # a similarity needs at least this many points kept on both frames
 MIN_SHARED_POINTS = 2
 
@@ -31,6 +35,7 @@ def torso_outliers(xy, confidence):
     """The torso points taken as lost (module docstring): (F, 16) bool, False off the torso.
     xy (F, 16, 2) px, confidence (F, 16) in [0, 1]."""
     lost = np.zeros(xy.shape[:2], dtype=bool)
+    lost[:, TORSO] = confidence[:, TORSO] < UNKNOWN_CONFIDENCE
     for name, neighbour in TORSO_NEIGHBOUR.items():
         distance = np.linalg.norm(xy[:, JOINT_INDEX[name]] - xy[:, JOINT_INDEX[neighbour]], axis=1)
         lost[:, JOINT_INDEX[name]] |= distance > OUTLIER_RATIO * np.median(distance)

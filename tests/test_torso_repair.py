@@ -65,3 +65,26 @@ def test_a_lost_shoulder_is_put_back_and_the_body_recovered(rng):
     assert after.max() < 5.0
     assert with_repair < 0.5 * without
     assert with_repair < reference + 35.0
+
+
+def test_a_shoulder_tracked_at_no_confidence_is_taken_as_lost(rng):
+    """A track that says it has no idea (confidence 0; tracks made outside vidmocap, or edited
+    by hand) is repaired even where its points look plausible: a right shoulder 29 px off on
+    frames 21-45, too close to the chest for the distance test. Measured: back within 1.6 px
+    of its true image; the solve's mpjpe 53.7 mm with the repair, 58.0 mm without it, 48.2 mm
+    on the clean tracks."""
+    clean, tracks, truth = _walk_with_lost_shoulder(rng)
+    shoulder = JOINT_INDEX["shoulder_r"]
+    xy, confidence = clean.copy(), np.ones((60, 16))
+    xy[20:45, shoulder] += np.array([15.0, 25.0])
+    confidence[20:45, shoulder] = 0.0
+    assert not torso_outliers(xy, np.ones((60, 16)))[:, shoulder].any()
+    assert torso_outliers(xy, confidence)[20:45, shoulder].all()
+    repaired = repair_torso(xy, confidence)
+    assert np.linalg.norm(repaired[20:45, shoulder] - clean[20:45, shoulder], axis=1).max() < 5.0
+    camera = CameraSpec(focal_px=FOCAL)
+    lost = Tracks(SIZE, 30.0, tracks.frames, xy, confidence)
+    with_repair = score_3d(solve(lost, camera=camera).xyz, truth)["mpjpe_mm"]
+    without = score_3d(solve(lost, camera=camera, options=SolveOptions(torso_repair=False)).xyz,
+                       truth)["mpjpe_mm"]
+    assert with_repair < without - 2.0
