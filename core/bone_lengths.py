@@ -32,6 +32,9 @@ BONE_PAIRS = tuple((name, name[:-1] + "r") for name, _h, _t in BONES if name.end
 LENGTH_FLOOR = 0.8
 LEG_RATIO_FLOOR = 0.95
 FACING_SHARE = 0.6
+# a frame whose rise over spine is further than this share from the clip's median does not
+# measure the key triangle's width
+SHARE_TOLERANCE = 0.2
 # smoothing over frames of the tracks to measure their jitter
 NOISE_SIGMA_FRAMES = 2.0
 # the leg joints, whose jitter length_jitter_px caps at the clip's median joint jitter
@@ -75,7 +78,10 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
     Only the shape matters downstream: clip_bone_lengths sizes every bone by the triangle.
     confidence (F, 16) in [0, 1] or None (all 1): each frame's ratios weighted by the lowest
     confidence of the joints they use, so that a shoulder the tracker lost does not reshape
-    the triangle.
+    the triangle. Frames whose own rise over spine is more than SHARE_TOLERANCE from the
+    clip's median do not measure the width: that share is the same from any side, so such a
+    frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt doubled the
+    width of the built-in sample's triangle and put the body at 0.6 of its true depth).
     """
     if confidence is None:
         confidence = np.ones(xy.shape[:2])
@@ -91,12 +97,18 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
     table_clavicle = 0.5 * (table["clavicle_l"] + table["clavicle_r"])
     table_half = 0.5 * table["shoulder_width"]
     table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
-    share = weighted_quantile(rise_px / np.maximum(spine_px, 1e-6), spine_weight, 0.5)
+    frame_share = rise_px / np.maximum(spine_px, 1e-6)
+    share = weighted_quantile(frame_share, spine_weight, 0.5)
     table_share = table_rise / table["spine"]
     rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
     hips_px = np.linalg.norm(xy[:, JOINT_INDEX["hip_l"]] - xy[:, JOINT_INDEX["hip_r"]], axis=1)
     table_hips = (table["hip_l"] + table["hip_r"]) / table["spine"]
     table_ratio = 2.0 * table_half / table_rise
+    # the width only from frames whose rise keeps the clip's share of the spine (a chest or
+    # pelvis track that slid shrinks or stretches the rise, and width over rise explodes)
+    consistent = np.abs(frame_share / share - 1.0) <= SHARE_TOLERANCE
+    if consistent.any():
+        key_weight = np.where(consistent, key_weight, 0.0)
     ratio = weighted_quantile(width_px / np.maximum(rise_px, 1e-6), key_weight, quantile)
     if (weighted_quantile(hips_px / np.maximum(spine_px, 1e-6), hips_weight, quantile)
             < FACING_SHARE * table_hips):

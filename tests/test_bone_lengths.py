@@ -1,12 +1,14 @@
-"""Bone lengths from the clip (core.bone_lengths): the legs' jitter cap."""
+"""Bone lengths from the clip (core.bone_lengths): the legs' jitter cap, the key triangle's
+shape against a sliding chest track."""
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from core.bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths, track_noise_px
+from core.bone_lengths import (clip_bone_lengths, key_triangle_shape, length_jitter_px,
+                               table_lengths, track_noise_px)
 from core.reconstruct import SolveOptions
 from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, run_motion, world_to_camera
+from core.synthetic import look_at_camera, project, run_motion, walk_motion, world_to_camera
 
 LEGS = [JOINT_INDEX[name] for name in ("knee_l", "knee_r", "ankle_l", "ankle_r")]
 
@@ -52,3 +54,22 @@ def test_the_legs_jitter_cap_keeps_a_runners_legs_long():
         ratios.append(_leg_over_spine(lengths) / true_ratio)
     assert ratios[0] < 0.93
     assert 0.95 < ratios[1] < 1.05
+
+
+def test_a_chest_track_sliding_up_does_not_widen_the_key_triangle():
+    """A 90-frame walk facing the camera (0.5 px noise) whose chest track slides 60 % of the way
+    up to the neck over frames 61-90: those frames' rise over spine leaves the clip's share,
+    so they do not measure the width. Measured: clavicle 0.252 / 0.250 m and shoulder width
+    0.367 / 0.367 m clean / slid; before the share test the slid track gave 0.386 / 0.693 m."""
+    world = walk_motion(90, fps=30.0, height_m=1.75, speed_mps=1.0, heading_deg=0.0, seed=3)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=900.0,
+                            image_size=(960, 540))
+    clean = project(world, camera) + np.random.default_rng(1).normal(0.0, 0.5, (90, 16, 2))
+    chest, neck = JOINT_INDEX["chest"], JOINT_INDEX["neck"]
+    slid = clean.copy()
+    share = 0.6 * np.clip((np.arange(90) - 60) / 30.0, 0.0, 1.0)[:, None]
+    slid[:, chest] += share * (clean[:, neck] - clean[:, chest])
+    table = table_lengths(1.75)
+    clean_shape = np.array(key_triangle_shape(clean, table, 0.95))
+    slid_shape = np.array(key_triangle_shape(slid, table, 0.95))
+    assert np.allclose(slid_shape, clean_shape, rtol=0.03)
