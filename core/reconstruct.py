@@ -69,6 +69,9 @@ LEG_CROSSING = 0.3
 LEG_ABDUCTION = 0.7
 KNEE_HINGE_TWIST = 0.5
 NECK_LEAN = 0.18
+# the forearm turns outwards about the upper arm (forearm_turn_out: a bent elbow's hand swung
+# out to the side, the shoulder rotated outwards) by at most asin(FOREARM_TURN), 45 degrees
+FOREARM_TURN = 0.7
 # the in-plane choice's length shortfall scale (share of the bone's length): a cost of 1 at 3 %
 IN_PLANE_SHORTFALL = 0.03
 # a planted foot (SolveOptions.planted_feet): an ankle whose image moves slower than
@@ -185,6 +188,10 @@ def _group_unary(name, states, known, left, up, *, leg_abduction=True, knee_hing
             cost[:, s] = LIMIT_WEIGHT * np.maximum(bend - ELBOW_SLACK, 0.0)
             # a forearm may reach further across (a hand to the chest or the head)
             segments = ((root, middle, ARM_CROSSING), (middle, end, FOREARM_CROSSING))
+            # the hand does not swing far out to the side of a bent elbow (the mirror image of
+            # a forearm seen across the view)
+            cost[:, s] += LIMIT_WEIGHT * np.maximum(
+                forearm_turn_out(middle - root, end - middle, outwards) - FOREARM_TURN, 0.0)
         else:
             root = known[f"hip_{side}"]
             hips = known["hip_l"] - known["hip_r"]
@@ -230,6 +237,20 @@ def group_step_cost(name, states, rays, known, weight, *, planted_feet=True, fps
                                           still_m=PLANTED_STILL_M_PER_S / fps,
                                           sigma_m=PLANTED_DEPTH_SIGMA_M_PER_S / fps)
     return weight[:, None, None] * cost
+
+
+def forearm_turn_out(upper, fore, outwards):
+    """How far forearms (F, 3) turn outwards about their upper arms (F, 3): the unit forearm's
+    component along the part of ``outwards`` (F, 3, unit: the limb's own side of the body)
+    perpendicular to the unit upper arm. (F,) in [-1, 1]: 0 for a forearm in the plane of the
+    upper arm and the body's forward, 1 for a hand pointing straight out to the side from a
+    hanging upper arm (the shoulder rotated outwards 90 degrees, the elbow bent 90); an upper
+    arm raised to the side leaves little of ``outwards`` across it, so a waving forearm above
+    it stays near 0."""
+    u = upper / np.maximum(np.linalg.norm(upper, axis=1, keepdims=True), 1e-12)
+    f = fore / np.maximum(np.linalg.norm(fore, axis=1, keepdims=True), 1e-12)
+    across = outwards - np.einsum("fi,fi->f", outwards, u)[:, None] * u
+    return np.einsum("fi,fi->f", f, across)
 
 
 def hinge_twist(first, second, across):

@@ -5,9 +5,11 @@ import pytest
 
 from core import depth_choice
 from core.bone_lengths import key_triangle_shape, table_lengths
-from core.reconstruct import _group_unary, group_step_cost, hinge_twist
+from core.key_triangle import KEY_INDEX, body_axes
+from core.reconstruct import (FOREARM_TURN, _group_unary, forearm_turn_out, group_step_cost,
+                             hinge_twist)
 from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, walk_motion
+from core.synthetic import look_at_camera, project, run_motion, walk_motion, wave_motion
 
 
 def _unit(v):
@@ -154,6 +156,59 @@ def test_knee_hinge_limit_rejects_a_shin_twisted_out_of_its_plane():
     without = _group_unary("leg_l", states, known, left, up, knee_hinge=False)
     assert not with_limit[np.arange(frames), truth].any()
     assert (with_limit - without)[np.arange(frames), twisted].min() > 0.5
+
+
+def test_forearm_turn_limit_rejects_a_hand_swung_out_to_the_side():
+    """A runner's right arm seen from the body's front left (the far arm, the body's left turned
+    20 degrees from the camera) 4 m away: upper arm hanging 0-15 degrees behind, elbow bent 90,
+    the forearm forwards and 25-35 degrees across the front of the body (seeded). The wrist's other intersection swings the hand out to the side
+    (forearm_turn_out > 0.75), which the elbow limits allow; the forearm-turn limit charges it
+    on every frame and nothing to the true arm, and the seeded synthetic walks, runs and waves
+    never reach the limit."""
+    # forearm_turn_out: 1 straight out from a hanging upper arm, 0 forwards, ~0 above a raised one
+    down, out, ahead = [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]
+    upper = np.array([down, down, out])
+    fore = np.array([out, ahead, [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(forearm_turn_out(upper, fore, np.array([out] * 3)), [1.0, 0.0, 0.0],
+                               atol=1e-12)
+    for motion in (walk_motion, run_motion, wave_motion):
+        for seed in (1, 2, 3):
+            world = motion(90, fps=30.0, height_m=1.7, seed=seed)
+            left, _up = body_axes(world[:, KEY_INDEX])
+            for side, outwards in (("l", left), ("r", -left)):
+                shoulder, elbow, wrist = (world[:, JOINT_INDEX[f"{j}_{side}"]]
+                                          for j in ("shoulder", "elbow", "wrist"))
+                assert forearm_turn_out(elbow - shoulder, wrist - elbow, outwards).max() \
+                    < FOREARM_TURN
+
+    rng = np.random.default_rng(20261216)
+    frames = 20
+    # camera space (x right, y down, z forwards): the body's left faces the camera, turned
+    # 20 degrees towards it
+    left = np.tile([np.sin(np.radians(20.0)), 0.0, -np.cos(np.radians(20.0))], (frames, 1))
+    up = np.tile([0.0, -1.0, 0.0], (frames, 1))
+    ahead = np.cross(left, up)
+    chest = np.tile([0.0, 0.0, 4.0], (frames, 1))
+    known = {"shoulder_r": chest - 0.18 * left + 0.1 * up, "chest": chest}
+    back = np.radians(rng.uniform(0.0, 15.0, frames))[:, None]
+    across = np.radians(rng.uniform(25.0, 35.0, frames))[:, None]
+    elbow = known["shoulder_r"] + 0.28 * (-np.cos(back) * up - np.sin(back) * ahead)
+    # the forearm forwards and in front of the body (towards its left, the camera)
+    wrist = elbow + 0.25 * (np.cos(across) * ahead + np.sin(across) * left)
+    chain = [("elbow_r", "shoulder_r"), ("wrist_r", "elbow_r")]
+    states, _shortfall = depth_choice.group_states(
+        {"elbow_r": _unit(elbow), "wrist_r": _unit(wrist)}, known, chain,
+        {"elbow_r": 0.28, "wrist_r": 0.25})
+    error = np.linalg.norm(states - np.stack([elbow, wrist], axis=1)[:, None], axis=3).max(axis=2)
+    truth = error.argmin(axis=1)
+    assert error[np.arange(frames), truth].max() < 1e-6
+    swung = truth ^ 1  # the same elbow, the wrist on its other intersection
+    pick = np.arange(frames)
+    assert forearm_turn_out(states[pick, swung, 0] - known["shoulder_r"],
+                            states[pick, swung, 1] - states[pick, swung, 0], -left).min() > 0.75
+    cost = _group_unary("arm_r", states, known, left, up)
+    assert not cost[pick, truth].any()
+    assert cost[pick, swung].min() > 30.0 * (0.75 - FOREARM_TURN)
 
 
 def test_a_planted_foot_keeps_its_depth():
