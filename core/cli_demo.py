@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from .errors import VidmocapError
 from .formats import read_markers, write_tracks
-from .metrics import score_2d
+from .metrics import score_2d, score_3d
 from .overlay import write_contact_sheet, write_overlay_video
 from .progress import StderrProgress
 from .skeleton import JOINTS
@@ -32,12 +32,14 @@ SAMPLE_FRAMES = 90
 @dataclass
 class DemoResult:
     """What the demo made: sample (core.synthetic.SyntheticCase), tracks (core.formats.Tracks),
-    files {what: str path} in the order written, scores {metric: float} (core.metrics.score_2d)."""
+    files {what: str path} in the order written, scores {metric: float} (core.metrics.score_2d),
+    scores_3d {metric: float} (core.metrics.score_3d; only when the demo reconstructed in 3D)."""
     out_dir: str
     sample: object = None
     tracks: object = None
     files: dict = field(default_factory=dict)
     scores: dict = field(default_factory=dict)
+    scores_3d: dict = field(default_factory=dict)
 
 
 def make_sample(result, *, n_frames=SAMPLE_FRAMES, progress=None):
@@ -80,6 +82,12 @@ def score_tracks(result):
                              result.sample.visible[rows], range(len(JOINTS)))
 
 
+def score_skeleton(result, skeleton):
+    """The 3D score of a reconstruction (core.formats.Skeleton3D of the sample) against the
+    sample's camera-space ground truth: mpjpe, pa_mpjpe, ... in mm (core.metrics.score_3d)."""
+    result.scores_3d = score_3d(skeleton.xyz, result.sample.xyz_cam[skeleton.frames - 1])
+
+
 def run_demo(out_dir, *, n_frames=SAMPLE_FRAMES, progress_factory=StderrProgress):
     """Run every step into ``out_dir``; returns DemoResult. progress_factory(label) -> callback."""
     result = DemoResult(out_dir=str(out_dir))
@@ -111,6 +119,11 @@ def print_summary(result):
     print(f"2D score against the sample's ground truth (frames {frames[1]}-{frames[-1]}, torso "
           f"{s['torso_px']:.0f} px): pck10 {s['pck10']:.3f}  pck20 {s['pck20']:.3f}  "
           f"lost {s['lost']:.3f}  mean error {s['mean_err']:.3f} torso")
+    if result.scores_3d:
+        s = result.scores_3d
+        print(f"3D score against the sample's ground truth (camera space): mpjpe "
+              f"{s['mpjpe_mm']:.0f} mm  pa_mpjpe {s['pa_mpjpe_mm']:.0f} mm  (from the "
+              "tracks above; docs/benchmark.md has the bench's)")
 
 
 def add_parsers(sub):

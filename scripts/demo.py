@@ -9,7 +9,7 @@
    joints, reconstruct in 3D, key an armature): OUT_DIR/result.blend, OUT_DIR/result.bvh, and
    OUT_DIR/preview.png, clip frames beside renders of the armature from a second camera;
 3. writes the tracked joints as OUT_DIR/tracks.json, OUT_DIR/overlay.mp4 and
-   OUT_DIR/contact_sheet.png, and prints the 2D score against the sample's ground truth.
+   OUT_DIR/contact_sheet.png, and prints the 2D and 3D scores against the sample's ground truth.
 The sample's camera is known (as an artist's would be), so the solve uses its focal length.
 """
 
@@ -49,6 +49,7 @@ def run(out_dir, n_frames):
     result.files["tracks"] = tracks_path
     cli_demo.draw_tracks(result, progress=StderrProgress("overlay"))
     cli_demo.score_tracks(result)
+    cli_demo.score_skeleton(result, summary["skeleton"])
     print(f"{summary['frames']} frames keyed in {files['result.blend']}")
     cli_demo.print_summary(result)
 

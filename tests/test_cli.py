@@ -166,3 +166,29 @@ def test_demo_out_dir_that_is_a_file(capsys, tmp_path):
     code, err = _run(capsys, ["demo", "--out-dir", blocker, "--frames", "4"])
     assert code == 2 and len(err) == 1
     assert err[0].startswith(f"vidmocap: error: {blocker}: cannot create the output folder")
+
+
+def test_demo_scores_a_reconstruction_against_the_samples_truth(case, capsys):
+    """score_skeleton: the sample's own camera-space truth scores 0 mm; the truth with the
+    right wrist moved 100 mm along x on frames 3-12 scores 100 x 10 / (12 x 16) mm mpjpe; the
+    summary prints both scores."""
+    import numpy as np
+
+    from core import cli_demo
+    from core.formats import Skeleton3D
+    from core.skeleton import JOINT_INDEX
+
+    result = cli_demo.DemoResult(out_dir="unused", sample=case)
+    frames = case.frames.copy()
+    xyz = case.xyz_cam.copy()
+    cli_demo.score_skeleton(result, Skeleton3D(frames, xyz, 900.0, np.zeros(2)))
+    assert result.scores_3d["mpjpe_mm"] == pytest.approx(0.0, abs=1e-9)
+    xyz[2:, JOINT_INDEX["wrist_r"], 0] += 0.1
+    cli_demo.score_skeleton(result, Skeleton3D(frames, xyz, 900.0, np.zeros(2)))
+    assert result.scores_3d["mpjpe_mm"] == pytest.approx(100.0 * 10 / (12 * 16), rel=1e-9)
+    result.tracks = case.truth_tracks()
+    result.files["sample clip"] = case.clip_path
+    cli_demo.score_tracks(result)
+    cli_demo.print_summary(result)
+    out = capsys.readouterr().out
+    assert "pck20 1.000" in out and "mpjpe 5 mm" in out

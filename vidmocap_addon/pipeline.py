@@ -156,7 +156,8 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     export.export_bvh, the rig's own space).
 
     Returns a summary dict: {"frames": n, "focal_px": f, "disabled": k, "planted": planted
-    joint-frames of the feet (0 with foot_contact off), "target": rig object name or None}.
+    joint-frames of the feet (0 with foot_contact off), "target": rig object name or None,
+    "skeleton": the keyed core.formats.Skeleton3D}.
     Raises VidmocapError for bad input. Every file is written under a temporary name and renamed
     into place only once all of them are written: a failure leaves none behind.
     """
@@ -226,7 +227,7 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     return {"frames": int(len(skeleton.frames)), "focal_px": float(skeleton.focal_px),
             "disabled": int(disabled),
             "planted": int(np.sum(contact["contact"])) if contact else 0,
-            "target": target.name if target is not None else None}
+            "target": target.name if target is not None else None, "skeleton": skeleton}
 
 
 def _place_keyframe(clip, clip_frame, points):
