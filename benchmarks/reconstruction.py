@@ -50,7 +50,8 @@ VARIANTS = (
      True),
     ("+ torso pose", dict(CLIP_WIDE, leg_jitter_cap=True, planted_feet=True, torso_repair=True,
                           torso_pose=True), True),
-    ("+ refinement (full)", {}, True),
+    ("+ refinement", dict(refine_knee_hinge=False), True),
+    ("+ knee hinge in the refinement (full)", {}, True),
     ("full, focal estimated", {}, False),
 )
 DEFAULT_HEIGHT_VARIANT = ("full, default height 1.75 m", {}, True)

@@ -15,7 +15,8 @@ Steps (each addition to the paper can be switched off in ``SolveOptions`` to mea
 4. every other joint centre to fringe by ray-sphere intersection, the near/far choice of each
    bone decided over the whole clip (addition; core.depth_choice), with a third choice, the
    bone across the view (addition), or frame by frame (the paper);
-5. (addition) a least-squares refinement over the clip (core.refine);
+5. (addition) a least-squares refinement over the clip (core.refine), with (addition) a soft
+   knee hinge;
 6. the world frame: Z up, the floor under the feet (core.world_frame).
 Output: Skeleton3D, camera space (x right, y down, z forward), metres; extra carries
 "world", "bone_lengths" and "focal" (how the focal length was obtained).
@@ -94,8 +95,9 @@ class SolveOptions:
     in_plane_choice: with clip_depth_choice, a third choice per joint, its bone across the view
     (depth_choice.group_states), costing its length shortfall over IN_PLANE_SHORTFALL;
     refine: the least-squares refinement over the clip; refine_lengths: let it adjust the bone
-    lengths (the standing height stays fixed); length_quantile: share of frames a bone's
-    projection bound must cover; accel_sigma_m_per_s2: the depth choice's acceleration scale (m/s^2; 27 is 3 cm per frame^2 at
+    lengths (the standing height stays fixed); refine_knee_hinge: its soft knee hinge (the shin
+    in the knee's hinge plane, core.refine.knee_hinge_sine); length_quantile: share of frames a
+    bone's projection bound must cover; accel_sigma_m_per_s2: the depth choice's acceleration scale (m/s^2; 27 is 3 cm per frame^2 at
     30 fps);
     leg_abduction_limit: the depth choice's cost for a leg (hip to ankle) swung outwards by more
     than asin(LEG_ABDUCTION) (else only the limits towards the midline); knee_hinge_limit: the
@@ -120,6 +122,7 @@ class SolveOptions:
     in_plane_choice: bool = True
     refine: bool = True
     refine_lengths: bool = True
+    refine_knee_hinge: bool = True
     length_quantile: float = 0.95
     accel_sigma_m_per_s2: float = 27.0
     leg_abduction_limit: bool = True
@@ -392,7 +395,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
         xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                    height_m=height_m, free_lengths=options.refine_lengths,
                                    max_evaluations=options.refine_max_evaluations,
-                                   fps=tracks.fps)
+                                   fps=tracks.fps, knee_hinge=options.refine_knee_hinge)
         check_in_front(xyz, tracks.frames)
     report(4, 4, "done")
     extra = {"world": world_frame(xyz, height_m=height_m),

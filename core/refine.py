@@ -9,11 +9,17 @@ log-scale per bone (left and right share theirs). Residuals, each divided by its
                 coordinate (dt = 1 / fps: an acceleration a moves a joint a dt^2 in a frame)
 - lengths       log(L / L_start) / SIGMA_PROPORTION per bone, and the standing height they add up
                 to minus the subject's height, / SIGMA_STATURE_M (fixes the scale)
+- knee hinge    (optional, ``knee_hinge``) the sine of the shin's angle out of the knee's hinge
+                plane / SIGMA_KNEE_HINGE on every frame, each leg (knee_hinge_sine): the knee
+                bends about one axis, so a shin seen near its full length may not swing its
+                ankle towards or away from the camera out of the plane of the thigh and the body's
+                forward, which its track alone (dz = sqrt(L^2 - l^2)) cannot decide
 The reprojection residuals go through a Cauchy loss (a track beyond a few ROBUST_SCALE, such as
 a joint the tracker lost for some frames, stops pulling) as r -> sign(r) s sqrt(log(1 + (r/s)^2)),
 whose square is the Cauchy rho; the other residuals stay quadratic (the bones stay rigid).
 scipy.optimize.least_squares (trust region reflective) with the analytic Jacobian as a sparse
-matrix; depths are bounded in front of the camera.
+matrix (the knee hinge's rows, each from four joints of one frame, by central differences
+vectorised over the frames); depths are bounded in front of the camera.
 """
 
 import numpy as np
@@ -35,6 +41,16 @@ MIN_DEPTH_M = 0.1
 # inner iterations of the trust-region subproblem (LSMR): the problem is large and stiff, a
 # capped inexact step keeps a 300-frame clip within seconds
 LSMR_ITERATIONS = 20
+# the knee hinge's scale (sine out of the hinge plane, about 17 degrees): the depth choice's hard
+# limit (core.reconstruct.KNEE_HINGE_TWIST, 30 degrees) made soft; measured 2026-12-15 (docs/
+# reconstruction.md, round 6), 0.2 and 0.5 were no better
+SIGMA_KNEE_HINGE = 0.3
+# step (m) of the knee hinge's central differences
+HINGE_STEP_M = 1e-6
+# each leg's hinge joints: the hips (the hinge's nominal axis; the leg's own hip is the first
+# for the left leg, the second for the right), knee, ankle
+HINGE_JOINTS = np.array([[JOINT_INDEX[j] for j in ("hip_l", "hip_r", f"knee_{s}", f"ankle_{s}")]
+                         for s in "lr"])
 
 # The rigid links: the 15 bones and the key triangle's shoulder-to-shoulder side.
 LINKS = tuple(BONES) + (("shoulder_width", "shoulder_l", "shoulder_r"),)
@@ -54,6 +70,40 @@ STATURE_WEIGHT = np.array([1.0 if n in ("head", "neck", "spine") else
                            0.5 if n[:-2] in ("thigh", "shin") else 0.0 for n, _h, _t in LINKS])
 
 
+def knee_hinge_sine(hip_l, hip_r, hip, knee, ankle):
+    """Signed sine of the shin's angle out of the knee's hinge plane, joints (..., 3) -> (...,):
+    the plane contains the thigh (hip to knee) and is normal to the part of the hip line
+    (hip_r to hip_l) across the thigh (core.reconstruct.hinge_twist without its absolute value)."""
+    def unit(v):
+        return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    thigh = unit(knee - hip)
+    hips = unit(hip_l - hip_r)
+    axis = unit(hips - np.einsum("...i,...i->...", hips, thigh)[..., None] * thigh)
+    return np.einsum("...i,...i->...", unit(ankle - knee), axis)
+
+
+def _hinge_of_legs(points):
+    """knee_hinge_sine of both legs, points (F, 2, 4, 3) at HINGE_JOINTS: (F, 2)."""
+    hip_l, hip_r, knee, ankle = np.moveaxis(points, 2, 0)
+    own_hip = np.stack([hip_l[:, 0], hip_r[:, 1]], axis=1)
+    return knee_hinge_sine(hip_l, hip_r, own_hip, knee, ankle)
+
+
+def knee_hinge_residuals(xyz):
+    """Knee-hinge residuals (F, 2) of joints (F, 16, 3), / SIGMA_KNEE_HINGE, and their derivatives
+    (F, 2, 4, 3) with respect to the HINGE_JOINTS (central differences, HINGE_STEP_M)."""
+    points = xyz[:, HINGE_JOINTS]
+    residual = _hinge_of_legs(points) / SIGMA_KNEE_HINGE
+    derivative = np.empty(residual.shape + HINGE_JOINTS.shape[1:] + (3,))
+    for a in range(HINGE_JOINTS.shape[1]):
+        for c in range(3):
+            shift = np.zeros(points.shape)
+            shift[:, :, a, c] = HINGE_STEP_M
+            derivative[..., a, c] = (_hinge_of_legs(points + shift) - _hinge_of_legs(points - shift)
+                                     ) / (2.0 * HINGE_STEP_M * SIGMA_KNEE_HINGE)
+    return residual, derivative
+
+
 def cauchy_residual(r, scale):
     """sign(r) scale sqrt(log(1 + (r/scale)^2)) of residuals r (N,), and its derivative (N,)."""
     u = r / scale
@@ -68,11 +118,12 @@ def cauchy_residual(r, scale):
 class ClipProblem:
     """Residuals and their sparse Jacobian for F frames; see the module docstring.
     robust_reprojection: the Cauchy transform of the reprojection residuals (else plain);
-    fps: the clip's frame rate (frames per second)."""
+    fps: the clip's frame rate (frames per second); knee_hinge: with the knee-hinge residuals."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
-                 free_lengths, robust_reprojection=True, fps=30.0):
+                 free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False):
         self.robust_reprojection = robust_reprojection
+        self.knee_hinge = knee_hinge
         self.accel_sigma_m = SIGMA_ACCEL_M_PER_S2 / fps ** 2
         self.frames = len(xy)
         self.xy = xy
@@ -125,6 +176,16 @@ class ClipProblem:
             rows.append(accel_rows)
             cols.append(self.point_index(tjc[:, 0] + shift, tjc[:, 1], tjc[:, 2]))
         start += self.n_accel
+        self.n_hinge = 0
+        if self.knee_hinge:
+            # row (t, leg) depends on the xyz of the leg's four HINGE_JOINTS on frame t
+            tla = np.stack(np.meshgrid(t, np.arange(2), np.arange(4), np.arange(3),
+                                       indexing="ij"), -1).reshape(-1, 4)
+            rows.append(start + 2 * tla[:, 0] + tla[:, 1])
+            cols.append(self.point_index(tla[:, 0], HINGE_JOINTS[tla[:, 1], tla[:, 2]],
+                                         tla[:, 3]))
+            self.n_hinge = 2 * f
+            start += self.n_hinge
         self.n_rows = start
         if self.free_lengths:
             u = len(_UNIQUE)
@@ -160,6 +221,8 @@ class ClipProblem:
         # second differences X[t+1] - 2 X[t] + X[t-1]
         accel = (xyz[2:] - 2.0 * xyz[1:-1] + xyz[:-2]) / self.accel_sigma_m
         parts = [reproj.ravel(), bone.ravel(), accel.ravel()]
+        if self.knee_hinge:
+            parts.append(knee_hinge_residuals(xyz)[0].ravel())
         if self.free_lengths:
             log_scale = params[self.n_points:]
             stature = (STATURE_WEIGHT * lengths).sum() + STATURE_REST_FRACTION * self.height
@@ -190,6 +253,8 @@ class ClipProblem:
             values.append(-lengths[self.tb[:, 1]] / SIGMA_LENGTH_M)
         ones = np.full(self.n_accel, 1.0 / self.accel_sigma_m)
         values += [ones, -2.0 * ones, ones]
+        if self.knee_hinge:
+            values.append(knee_hinge_residuals(xyz)[1].ravel())
         if self.free_lengths:
             values.append(np.full(len(_UNIQUE), 1.0 / SIGMA_PROPORTION))
             # d stature / d log_scale_u = sum over bones of u of weight * length
@@ -201,9 +266,11 @@ class ClipProblem:
 
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
-                free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0):
+                free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0,
+                knee_hinge=False):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
-    ``fps`` frames per second.
+    ``fps`` frames per second; ``knee_hinge``: with the knee-hinge residuals (SolveOptions.
+    refine_knee_hinge).
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
     docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
@@ -211,7 +278,8 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     """
     robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
-                          free_lengths, robust_reprojection=robust, fps=fps)
+                          free_lengths, robust_reprojection=robust, fps=fps,
+                          knee_hinge=knee_hinge)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M

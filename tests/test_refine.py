@@ -3,20 +3,25 @@
 import numpy as np
 import pytest
 
-from core.refine import SIGMA_ACCEL_M_PER_S2, ClipProblem
-from core.skeleton import BONES, JOINTS
+from core.camera import CameraSpec
+from core.formats import Tracks
+from core.metrics import score_3d
+from core.reconstruct import SolveOptions, solve
+from core.refine import SIGMA_ACCEL_M_PER_S2, ClipProblem, knee_hinge_sine
+from core.skeleton import BONES, JOINT_INDEX, JOINTS
+from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
 
 FOCAL = 900.0
 CENTRE = (479.5, 269.5)
 
 
-def _problem(frames, fps, rng, free_lengths=False):
+def _problem(frames, fps, rng, free_lengths=False, knee_hinge=False):
     """A problem over ``frames`` frames whose joints sit 4-6 m in front of the camera."""
     xy = rng.uniform(100.0, 800.0, (frames, len(JOINTS), 2))
     lengths = {name: 0.3 for name, _h, _t in BONES}
     lengths["shoulder_width"] = 0.35
     problem = ClipProblem(xy, np.ones((frames, len(JOINTS))), FOCAL, CENTRE, lengths, 1.75,
-                          free_lengths, fps=fps)
+                          free_lengths, fps=fps, knee_hinge=knee_hinge)
     return problem
 
 
@@ -38,12 +43,13 @@ def test_smooth_motion_residual_is_an_acceleration_in_m_per_s2(fps):
     assert np.abs(accel[..., 1:]).max() < 1e-9
 
 
-@pytest.mark.parametrize("free_lengths", [False, True])
-def test_jacobian_matches_finite_differences(free_lengths):
+@pytest.mark.parametrize("free_lengths, knee_hinge", [(False, False), (True, False),
+                                                     (True, True)])
+def test_jacobian_matches_finite_differences(free_lengths, knee_hinge):
     """The analytic sparse Jacobian against central differences (step 1e-6) on a random
     problem of 5 frames at 60 fps: within 1e-4 relative to its largest entry."""
     rng = np.random.default_rng(2)
-    problem = _problem(5, 60.0, rng, free_lengths=free_lengths)
+    problem = _problem(5, 60.0, rng, free_lengths=free_lengths, knee_hinge=knee_hinge)
     xyz = rng.normal(0.0, 0.4, (5, len(JOINTS), 3))
     xyz[..., 2] += 5.0
     params = np.concatenate([xyz.ravel(), rng.normal(0.0, 0.05,
@@ -57,3 +63,43 @@ def test_jacobian_matches_finite_differences(free_lengths):
         numeric[:, k] = (problem.residuals(params + shift)
                          - problem.residuals(params - shift)) / (2 * step)
     assert np.abs(analytic - numeric).max() < 1e-4 * np.abs(numeric).max()
+
+
+def test_knee_hinge_sine_is_the_shins_angle_out_of_the_hinge_plane():
+    """Hips along x, the thigh straight down -z from the left hip, the hinge plane the y-z plane
+    through it: a shin bent forwards in that plane gives 0, one turned 20 degrees towards the
+    left hip's side gives sin 20 degrees (and the right hip's side its negative)."""
+    hip_l, hip_r = np.array([0.1, 0.0, 1.0]), np.array([-0.1, 0.0, 1.0])
+    knee = hip_l + [0.0, 0.0, -0.45]
+    bent = knee + 0.45 * np.array([0.0, np.sin(0.6), -np.cos(0.6)])
+    assert knee_hinge_sine(hip_l, hip_r, hip_l, knee, bent) == pytest.approx(0.0, abs=1e-12)
+    angle = np.radians(20.0)
+    out = knee + 0.45 * np.array([np.sin(angle), 0.0, -np.cos(angle)])
+    inwards = knee + 0.45 * np.array([-np.sin(angle), 0.0, -np.cos(angle)])
+    assert knee_hinge_sine(hip_l, hip_r, hip_l, knee, out) == pytest.approx(np.sin(angle))
+    assert knee_hinge_sine(hip_l, hip_r, hip_l, knee, inwards) == pytest.approx(-np.sin(angle))
+
+
+def test_knee_hinge_keeps_noisy_shins_in_their_hinge_plane():
+    """A seeded synthetic walk (hinged knees: mean |sine| out of the hinge plane 0.005) seen at
+    45 degrees from 6 m, 2 px of seeded noise: without the refinement's knee hinge the solved
+    shins leave it by a mean sine of 0.18 (mpjpe 55 mm), with it by 0.08 (48 mm)."""
+    world = walk_motion(60, fps=30.0, height_m=1.75, speed_mps=1.0, heading_deg=45.0, seed=3)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=FOCAL,
+                            image_size=(960, 540))
+    xy = project(world, camera) + np.random.default_rng(1).normal(0.0, 2.0, (60, 16, 2))
+    tracks = Tracks((960, 540), 30.0, np.arange(1, 61), xy, np.ones((60, 16)))
+    truth = world_to_camera(world, camera)
+
+    def out_of_plane(xyz):
+        return np.mean([np.abs(knee_hinge_sine(*(xyz[:, JOINT_INDEX[j]] for j in (
+            "hip_l", "hip_r", f"hip_{s}", f"knee_{s}", f"ankle_{s}")))) for s in "lr"])
+
+    assert out_of_plane(truth) < 0.01
+    results = {hinge: solve(tracks, camera=CameraSpec(focal_px=FOCAL), height_m=1.75,
+                            options=SolveOptions(refine_knee_hinge=hinge)).xyz
+               for hinge in (False, True)}
+    assert out_of_plane(results[False]) > 0.15
+    assert out_of_plane(results[True]) < 0.1
+    assert (score_3d(results[True], truth)["mpjpe_mm"]
+            < score_3d(results[False], truth)["mpjpe_mm"] - 4.0)
