@@ -121,7 +121,7 @@ def solve_with_truth(case, parts):
     before = score_3d(xyz, truth)
     xyz, _lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                 height_m=height, max_evaluations=options.refine_max_evaluations,
-                                fps=tracks.fps)
+                                fps=tracks.fps, knee_hinge=options.refine_knee_hinge)
     after = score_3d(xyz, truth)
     return ((before["mpjpe_mm"], before["pa_mpjpe_mm"]), (after["mpjpe_mm"], after["pa_mpjpe_mm"]))
 
