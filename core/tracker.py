@@ -41,6 +41,7 @@ from .morph_block import (BlockModel, BlockShape, sample_block, search_free_bloc
                           search_middle_joint)
 from .sibling_search import AnchoredSearch, search_anchored_blocks
 from .skeleton import JOINT_INDEX, JOINTS
+from .track_borrow import borrow_foreshortened_shins
 from .track_flow import BodyFlow
 from .track_image import marked_foreground, working_image
 from .track_loss import LossDetector
@@ -86,7 +87,8 @@ class TrackingRun:
     ``steps()`` yields (done, total) once per frame processed; ``result()`` returns a Tracks
     of every frame finished so far. ``held``: per finished frame, (16,) float64 in [0, 1], the
     loss detector's score of each joint (``track_loss``; 1 on the marked frame and keyed
-    joints).
+    joints); ``borrowed``: the shins that took the opposite shin's appearance on the marked
+    frame (``track_borrow``).
     """
 
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
@@ -118,7 +120,7 @@ class TrackingRun:
         self.held = []
         self.keyed = []
         self._last_key_row = 0
-        self.parts = None
+        self.parts, self.borrowed = None, []
 
     @property
     def total(self):
@@ -174,6 +176,7 @@ class TrackingRun:
             state.prev_length, state.prev_theta = max(marked, 1.0), theta
             state.marked_length = max(marked, 1.0)
             self.parts.append(state)
+        self.borrowed = borrow_foreshortened_shins(self.parts, o.borrow_shin_below)
         keyed = np.zeros(len(JOINTS), bool)
         keyed[list(self.keyframes.get(self.first, {}))] = True
         self._append(self.first, xy.copy(), np.ones(len(JOINTS)), np.ones(len(JOINTS)), keyed)
@@ -367,10 +370,7 @@ class TrackingRun:
         return offsets
 
     def _predictions(self):
-        preds = []
-        for state in self.parts:
-            preds.append(state.kalman.predict())
-        return preds
+        return [state.kalman.predict() for state in self.parts]
 
     def _track(self, number, image):
         o = self.options

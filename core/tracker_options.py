@@ -54,7 +54,10 @@ class TrackerOptions:
         ``TrackingRun.held``) falls from 1 to 0 as the gap between a block match and its flow
         measurement grows from slack to slack + span part lengths;
     loss_start_frames, loss_level_power: it is also multiplied by (D_start / D) ** power,
-        D_start the median match cost of the part's first ``loss_start_frames`` frames.
+        D_start the median match cost of the part's first ``loss_start_frames`` frames;
+    borrow_shin_below: a shin marked shorter than this fraction of its anatomical length (the
+        body's image scale) takes the opposite shin's frame-one template and marked length
+        ratio when that one is not foreshortened (``track_borrow``; 0: never).
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5
@@ -88,6 +91,7 @@ class TrackerOptions:
     loss_flow_span: float = 0.4
     loss_start_frames: int = 5
     loss_level_power: float = 0.5
+    borrow_shin_below: float = 0.5
 
     def __post_init__(self):
         """Raise VidmocapError for a share, scale or loss-detector setting outside its range."""
@@ -105,5 +109,8 @@ class TrackerOptions:
             raise VidmocapError(f"interpolate_below {self.interpolate_below}: expected 0 to 1")
         if self.loss_start_frames < 1:
             raise VidmocapError(f"loss_start_frames {self.loss_start_frames}: expected >= 1")
+        if not 0.0 <= self.borrow_shin_below < 1.0:
+            raise VidmocapError(f"borrow_shin_below {self.borrow_shin_below}: expected 0 to "
+                                "under 1")
         if self.loss_level_power < 0.0:
             raise VidmocapError(f"loss_level_power {self.loss_level_power}: expected >= 0")

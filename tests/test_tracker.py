@@ -260,3 +260,48 @@ def test_shin_search_pays_for_folding_onto_the_thigh(rng):
     np.testing.assert_allclose(out, [0.0, 0.0, TrackerOptions().fold_weight], atol=1e-12)
     assert run._fold_cost(by_tip[JOINT_INDEX["wrist_l"]], xy[JOINT_INDEX["elbow_l"]], xy,
                           np.zeros(2)) is None
+
+
+def shin_pose(frame):
+    """``pose`` with the right shin foreshortened on frame 1 (0.3 of its length: the knee bent
+    towards the camera) and growing linearly back to its full length by frame 5."""
+    xy = pose(frame)
+    knee, ankle = JOINT_INDEX["knee_r"], JOINT_INDEX["ankle_r"]
+    share = 0.3 + 0.7 * min(1.0, (frame - 1) / 4)
+    xy[ankle] = xy[knee] + share * (xy[ankle] - xy[knee])
+    return xy
+
+
+class ShortShinSource(SyntheticSource):
+    def frames(self, first=None, last=None):
+        first, last = self.frame_range(first, last)
+        for number in range(first, last + 1):
+            yield number, render(shin_pose(number), self.rng, self.background)
+
+
+def test_foreshortened_shin_borrows_the_opposite_shins_appearance(rng):
+    ankle = JOINT_INDEX["ankle_r"]
+    seed = int(rng.integers(1 << 30))
+    err = {}
+    for below in (0.0, TrackerOptions().borrow_shin_below):
+        run = TrackingRun(ShortShinSource(np.random.default_rng(seed)),
+                          markers_for(xy=shin_pose(1)),
+                          options=TrackerOptions(borrow_shin_below=below))
+        for _ in run.steps():
+            pass
+        assert run.borrowed == ([] if below == 0.0 else ["ankle_r"])
+        truth = np.array([shin_pose(f) for f in run.frames])
+        err[below] = np.hypot(*(run.result().xy - truth).transpose(2, 0, 1))
+    off, on = err[0.0], err[TrackerOptions().borrow_shin_below]
+    # the marked length's prior and the stretched frame-one template keep the ankle at the
+    # marked length: measured 26.6-29.3 px short from frame 7 on (6 seeds) ...
+    assert off[6:, ankle].min() > 20.0, np.round(off[:, ankle], 1)
+    # ... the left shin's template and length follow the shin out (measured 2.0-5.2 px there)
+    assert on[6:, ankle].max() < 6.5, np.round(on[:, ankle], 1)
+    assert np.delete(on, ankle, axis=1).max() < 8.0
+
+
+def test_borrow_shin_below_is_range_checked():
+    for bad in (-0.1, 1.0):
+        with pytest.raises(VidmocapError, match="borrow_shin_below"):
+            TrackerOptions(borrow_shin_below=bad)
