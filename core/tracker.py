@@ -46,6 +46,7 @@ from .track_flow import BodyFlow
 from .track_image import marked_foreground, working_image
 from .track_loss import LossDetector
 from .track_plan import PARTS, STAGES, anatomical_length
+from .trunk_rise import RiseLimit
 from .track_geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
                              to_trunk, trunk_frame, unit)
 from .tracker_options import TrackerOptions
@@ -151,6 +152,7 @@ class TrackingRun:
             self.flow.advance(image, crop_box(work, offset))
         self.trunk_length0 = max(float(np.hypot(*(xy[PELVIS] - xy[NECK]))), 1.0)
         self.chest_local = to_trunk(xy[CHEST], trunk_frame(xy[NECK], xy[PELVIS]))
+        self.rise = RiseLimit(xy, weight=o.rise_weight, slack=o.rise_slack, scale=o.rise_scale)
         self.loss = LossDetector(
             [JOINT_INDEX[p.tip] for p in PARTS], [JOINT_INDEX[p.anchor] for p in PARTS],
             slack=o.loss_flow_slack, span=o.loss_flow_span, start_frames=o.loss_start_frames,
@@ -217,10 +219,13 @@ class TrackingRun:
 
     def _fold_cost(self, state, anchor, pos, offset):
         """Cost (x the part's typical D) of candidate tips (K, 2), crop pixels, that fold the
-        block onto its parent block (``limb_fold.fold_hinge``, squared); None when the
-        part has no fold limit. anchor: (2,) crop pixels; pos: (16, 2) this frame's joints."""
+        block onto its parent block (``limb_fold.fold_hinge``, squared), or of a shoulder or
+        hip off its height along the trunk (``trunk_rise.RiseLimit``); None without a limit.
+        anchor: (2,) crop pixels; pos: (16, 2) this frame's joints."""
         weight = self.options.fold_weight
         part = state.part
+        if state.tip in self.rise.marked:
+            return self.rise.cost(state.tip, pos, offset)
         if weight <= 0 or part.min_fold_deg <= 0 or state.anchor not in self._parent_anchor:
             return None
         parent = pos[self._parent_anchor[state.anchor]] - offset

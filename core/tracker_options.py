@@ -46,6 +46,10 @@ class TrackerOptions:
     fold_weight: prior cost (x typical D) of a block folded flat onto its parent block, for
         parts with a fold limit (``track_plan.Part.min_fold_deg``: the shins), squared hinge
         below the limit (``limb_fold.fold_hinge``); 0 switches it off;
+    rise_weight, rise_slack, rise_scale: prior cost (x typical D) of a shoulder or hip
+        candidate whose height along the trunk (neck to pelvis, in trunk lengths) lies more
+        than rise_slack from the marked frame's: rise_weight x (excess / rise_scale)^2
+        (``trunk_rise.rise_excess``); rise_weight 0 switches it off;
     keyframe_template_share: on a keyframe, how far (0..1) the frame-one template of a keyed
         part the tracker had lost moves to the keyframe's block (its appearance there);
     keyframe_lost_ratio: a keyed part counts as lost when the tracker's own tip was more than
@@ -85,6 +89,9 @@ class TrackerOptions:
     flow_share: float = 0.5
     flow_scale: float = 0.5
     fold_weight: float = 2.0
+    rise_weight: float = 1.0
+    rise_slack: float = 0.12
+    rise_scale: float = 0.05
     keyframe_template_share: float = 1.0
     keyframe_lost_ratio: float = 0.5
     loss_flow_slack: float = 0.05
@@ -107,6 +114,10 @@ class TrackerOptions:
                                 f"{self.loss_flow_span}: expected slack >= 0 and span above 0")
         if not 0.0 <= self.interpolate_below <= 1.0:
             raise VidmocapError(f"interpolate_below {self.interpolate_below}: expected 0 to 1")
+        if self.rise_weight < 0.0 or self.rise_slack < 0.0 or self.rise_scale <= 0.0:
+            raise VidmocapError(f"rise_weight {self.rise_weight}, rise_slack {self.rise_slack}, "
+                                f"rise_scale {self.rise_scale}: expected weight and slack >= 0, "
+                                "scale above 0")
         if self.loss_start_frames < 1:
             raise VidmocapError(f"loss_start_frames {self.loss_start_frames}: expected >= 1")
         if not 0.0 <= self.borrow_shin_below < 1.0:

@@ -179,7 +179,11 @@ def test_keyed_limb_with_a_wrong_first_appearance_is_held(rng):
     arm = [JOINT_INDEX["elbow_l"], JOINT_INDEX["wrist_l"]]
     seed = int(rng.integers(1 << 30))
     after = {}
-    for options in (TrackerOptions(keyframe_template_share=0.0), TrackerOptions()):
+    # the rise limit off in both runs: holding the shoulder, it also holds the arm on most
+    # seeds by itself (measured on 4 seeds without the template share: 3.9-14.5 px off, the
+    # shoulder 15-17 px against 18-23 px without the limit)
+    for options in (TrackerOptions(keyframe_template_share=0.0, rise_weight=0.0),
+                    TrackerOptions(rise_weight=0.0)):
         source = SleevedArmSource(np.random.default_rng(seed), count=16)
         tracks = track_clip(source, markers_for(xy=pose(1, 3.0)), keyframes=keyframes,
                             options=options)
