@@ -398,6 +398,7 @@ class TrackingRun:
             miss = np.hypot(*(corrected - pos).T)
             pos = corrected
             keyed[list(fixed)] = True
+            self.rise.rekey(pos, keyed)
         conf = np.ones(len(JOINTS))
         for state in self.parts:
             j = state.tip

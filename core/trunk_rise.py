@@ -10,7 +10,8 @@ On the bench's ground truth it stays within 0.12 of the marked frame's on every 
 wave, run-side and cmu-walk but for cmu-walk's right hip (12 % of its frames, at most 0.21);
 the real goalkeeper's hand annotations move by up to 0.44 (shoulders) and 1.6 (hips). A candidate whose height along the trunk lies further than a slack from the marked frame's pays
 weight x (excess / scale)^2, times the part's typical D like the tracker's other priors
-(TrackerOptions.rise_weight, rise_slack, rise_scale).
+(TrackerOptions.rise_weight, rise_slack, rise_scale). A keyframe that keys a shoulder or hip
+moves its reference to the keyed height.
 
 Points are image pixels, (K, 2) float64 for K candidates; trunk frames are
 core.track_geometry.trunk_frame's (origin at the neck, unit axis towards the pelvis, normal,
@@ -48,6 +49,15 @@ class RiseLimit:
         frame = trunk_frame(xy[NECK], xy[PELVIS])
         self.marked = {j: float(along_trunk(xy[j][None], frame)[0]) for j in HELD}
         self.weight, self.slack, self.scale = weight, slack, scale
+
+    def rekey(self, pos, keyed):
+        """A keyframe's joints are authoritative: each held joint keyed (keyed (16,) bool) takes
+        its height on the keyframe's trunk (pos (16, 2) frame px, the keyed pose) as the new
+        reference, so the limit does not pull a correction back."""
+        frame = trunk_frame(pos[NECK], pos[PELVIS])
+        for joint in self.marked:
+            if keyed[joint]:
+                self.marked[joint] = float(along_trunk(pos[joint][None], frame)[0])
 
     def cost(self, joint, pos, offset):
         """None for a joint the limit does not hold (or weight 0); else the cost function of

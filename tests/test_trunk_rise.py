@@ -70,3 +70,29 @@ def test_the_trackers_shoulder_and_hip_priors_carry_the_limit(rng):
 def test_rise_options_are_range_checked(field, value):
     with pytest.raises(VidmocapError, match=field):
         TrackerOptions(**{field: value})
+
+
+def test_a_keyed_shoulder_moves_the_limits_reference(rng):
+    """A keyframe on frame 3 puts the right shoulder 0.2 trunk lengths lower: from then on
+    the limit measures from the keyed height (so it does not pull the correction back); the
+    left shoulder, not keyed, keeps its marked height."""
+    markers = markers_for()
+    shoulder, other = JOINT_INDEX["shoulder_r"], JOINT_INDEX["shoulder_l"]
+    neck, pelvis = JOINT_INDEX["neck"], JOINT_INDEX["pelvis"]
+    from test_tracker import pose
+
+    keyed_xy = pose(3)
+    keyed_xy[shoulder] += 0.2 * (keyed_xy[pelvis] - keyed_xy[neck])
+    run = TrackingRun(SyntheticSource(rng, count=4), markers,
+                      keyframes={3: {"shoulder_r": tuple(keyed_xy[shoulder])}})
+    steps = run.steps()
+    next(steps)
+    marked = dict(run.rise.marked)
+    next(steps)
+    assert run.rise.marked == marked
+    next(steps)
+    pos = run.xy[-1]
+    expected = along_trunk(pos[shoulder][None], trunk_frame(pos[neck], pos[pelvis]))[0]
+    assert run.rise.marked[shoulder] == pytest.approx(expected)
+    assert run.rise.marked[shoulder] == pytest.approx(marked[shoulder] + 0.2, abs=0.03)
+    assert run.rise.marked[other] == marked[other]
