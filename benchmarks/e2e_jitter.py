@@ -2,7 +2,7 @@
 
     python benchmarks/e2e_jitter.py --work W [--clips ../shared/bench/clips] [--only NAME,...]
                                     [--seeds 6] [--sigma 1.0] [--options '{"refine": false}']
-                                    [--no-sample] [--retrack] [--cpu N]
+                                    [--tracker-options '{}'] [--no-sample] [--retrack] [--cpu N]
 
 One tracking result per clip swings with any small change, and the 3D solve of it swings more
 (a tracker change that moved pck20 0.722 -> 0.731 moved the bench's mpjpe 141 -> 150), so a
@@ -13,7 +13,8 @@ markers plus Gaussian noise of ``--sigma`` px, numpy default_rng(k), as benchmar
 solves each with the true focal length and the actor's stature
 (benchmarks.reconstruction.actor_stature_m) and the SolveOptions of ``--options``, and prints
 per clip the gt-2d scores, the mean and standard deviation over the seeds of mpjpe and
-pa_mpjpe (mm), and each seed's mpjpe; then the means over the bench clips (the sample apart).
+pa_mpjpe (mm), and each seed's mpjpe (nan: the solve failed, left out of the mean and counted);
+then the means over the bench clips (the sample apart).
 The tracks are cached in W/tracks/NAME.seedK.sigmaS.pkl (xy, confidence, frames, fps, size), so a
 solver change re-measures in the solve's time only; --retrack tracks again (do so after a
 tracker change). The process pins itself to one CPU (the last one by default).
@@ -138,7 +139,9 @@ def main(argv=None):
             bench.append((*gt, *mean, *spread))
         print(f"{case.name:10s} gt-2d {gt[0]:6.1f} / {gt[1]:5.1f}   tracked {mean[0]:6.1f} "
               f"+- {spread[0]:5.1f} / {mean[1]:6.1f} +- {spread[1]:5.1f}   seeds: "
-              + " ".join(f"{v:.0f}" for v in runs[:, 0]), flush=True)
+              + " ".join(f"{v:.0f}" for v in runs[:, 0])
+              + (f"   ({np.isnan(runs[:, 0]).sum()} failed)" if np.isnan(runs).any() else ""),
+              flush=True)
     if bench:
         m = np.mean(bench, axis=0)
         print(f"{'mean':10s} gt-2d {m[0]:6.1f} / {m[1]:5.1f}   tracked {m[2]:6.1f} "
