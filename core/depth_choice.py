@@ -19,12 +19,18 @@ import itertools
 import numpy as np
 
 
+# no joint of a body lies this close to the camera (m along its ray): an intersection nearer
+# than that (a parent placed too near by a bad track) is not taken
+MIN_RANGE_M = 0.2
+
+
 def ray_sphere(rays, centres, length):
     """Points on unit rays from the camera centre at ``length`` from ``centres``.
 
     rays (F, 3) unit, centres (F, 3) metres, length float metres. Returns (F, 2, 3): the near and
-    the far intersection; where the ray misses (or only meets the sphere behind the camera) both
-    are the sphere's point closest to the ray.
+    the far intersection, the near one replaced by the far where it lies nearer to the camera
+    than MIN_RANGE_M; where the ray misses (or meets the sphere only behind the camera) both are
+    the sphere's point closest to the ray.
     """
     # |lambda r - c|^2 = L^2  ->  lambda = r.c -+ sqrt((r.c)^2 - |c|^2 + L^2)
     along = np.einsum("fi,fi->f", rays, centres)
@@ -32,7 +38,7 @@ def ray_sphere(rays, centres, length):
     root = np.sqrt(np.maximum(disc, 0.0))
     near = along - root
     far = along + root
-    near = np.where(near > 0.0, near, far)
+    near = np.where(near > MIN_RANGE_M, near, far)
     out = np.stack([near[:, None] * rays, far[:, None] * rays], axis=1)
     # a miss: the point of the sphere nearest to the ray is c + L (p - c) / |p - c|, p = (r.c) r
     miss = (disc < 0.0) | (far <= 0.0)

@@ -258,3 +258,19 @@ def test_planted_foot_cost_is_the_same_at_any_frame_rate(fps):
     step = group_step_cost("leg_l", states, {"ankle_l": ray}, {"hip_l": hip}, weight, fps=fps)
     assert step[1:, 1, 1] == pytest.approx(0.125, rel=0.02)  # staying on the moving one
     assert step[1:, 0, 0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_ray_sphere_never_takes_a_point_at_the_camera():
+    """On the optical axis: a sphere of 0.25 m about a point 0.3 m away meets the ray at 0.05
+    and 0.55 m; 0.05 m is nearer than MIN_RANGE_M, so both choices are the far point (a cmu-walk
+    track whose body came out at half its depth put an ankle 0.1 m from the camera and failed
+    the solve). A sphere of 0.05 m about a point 0.1 m away: its far point, 0.15 m, for both. A
+    sphere far off: near and far as they are."""
+    ray = np.array([[0.0, 0.0, 1.0]])
+    assert depth_choice.MIN_RANGE_M == pytest.approx(0.2)
+    near_far = depth_choice.ray_sphere(ray, np.array([[0.0, 0.0, 0.3]]), 0.25)
+    np.testing.assert_allclose(near_far[0, :, 2], [0.55, 0.55], atol=1e-12)
+    inside = depth_choice.ray_sphere(ray, np.array([[0.0, 0.0, 0.1]]), 0.05)
+    np.testing.assert_allclose(inside[0, :, 2], [0.15, 0.15], atol=1e-12)
+    usual = depth_choice.ray_sphere(ray, np.array([[0.0, 0.0, 3.0]]), 0.4)
+    np.testing.assert_allclose(usual[0, :, 2], [2.6, 3.4], atol=1e-12)
