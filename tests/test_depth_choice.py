@@ -12,6 +12,20 @@ from core.skeleton import JOINT_INDEX
 from core.synthetic import look_at_camera, project, run_motion, walk_motion, wave_motion
 
 
+def _states_and_truth(known, limb):
+    """A limb's depth-choice states (F, S, 2, 3) and the state (F,) that is the truth, which
+    must be among them; limb: [(joint, parent, true points (F, 3) m, bone length m)] x 2."""
+    chain = [(joint, parent) for joint, parent, _p, _l in limb]
+    states, _shortfall = depth_choice.group_states(
+        {joint: _unit(points) for joint, _q, points, _l in limb}, known, chain,
+        {joint: length for joint, _q, _p, length in limb})
+    true = np.stack([points for _j, _q, points, _l in limb], axis=1)
+    error = np.linalg.norm(states - true[:, None], axis=3).max(axis=2)
+    truth = error.argmin(axis=1)
+    assert error[np.arange(len(true)), truth].max() < 1e-6
+    return states, truth
+
+
 def _unit(v):
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
@@ -141,13 +155,8 @@ def test_knee_hinge_limit_rejects_a_shin_twisted_out_of_its_plane():
     bend = np.radians(70.0 + 30.0 * np.sort(rng.random(frames)))[:, None]
     knee = known["hip_l"] - 0.42 * up
     ankle = knee + 0.40 * (-np.sin(bend) * ahead - np.cos(bend) * up)
-    chain = [("knee_l", "hip_l"), ("ankle_l", "knee_l")]
-    states, _shortfall = depth_choice.group_states(
-        {"knee_l": _unit(knee), "ankle_l": _unit(ankle)}, known, chain,
-        {"knee_l": 0.42, "ankle_l": 0.40})
-    error = np.linalg.norm(states - np.stack([knee, ankle], axis=1)[:, None], axis=3).max(axis=2)
-    truth = error.argmin(axis=1)
-    assert error[np.arange(frames), truth].max() < 1e-6
+    states, truth = _states_and_truth(known, [("knee_l", "hip_l", knee, 0.42),
+                                              ("ankle_l", "knee_l", ankle, 0.40)])
     twisted = truth ^ 1  # the same knee, the ankle on its other intersection
     shin = states[np.arange(frames), twisted, 1] - states[np.arange(frames), twisted, 0]
     assert hinge_twist(knee - known["hip_l"], shin, left).min() > 0.8
@@ -195,13 +204,8 @@ def test_forearm_turn_limit_rejects_a_hand_swung_out_to_the_side():
     elbow = known["shoulder_r"] + 0.28 * (-np.cos(back) * up - np.sin(back) * ahead)
     # the forearm forwards and in front of the body (towards its left, the camera)
     wrist = elbow + 0.25 * (np.cos(across) * ahead + np.sin(across) * left)
-    chain = [("elbow_r", "shoulder_r"), ("wrist_r", "elbow_r")]
-    states, _shortfall = depth_choice.group_states(
-        {"elbow_r": _unit(elbow), "wrist_r": _unit(wrist)}, known, chain,
-        {"elbow_r": 0.28, "wrist_r": 0.25})
-    error = np.linalg.norm(states - np.stack([elbow, wrist], axis=1)[:, None], axis=3).max(axis=2)
-    truth = error.argmin(axis=1)
-    assert error[np.arange(frames), truth].max() < 1e-6
+    states, truth = _states_and_truth(known, [("elbow_r", "shoulder_r", elbow, 0.28),
+                                              ("wrist_r", "elbow_r", wrist, 0.25)])
     swung = truth ^ 1  # the same elbow, the wrist on its other intersection
     pick = np.arange(frames)
     assert forearm_turn_out(states[pick, swung, 0] - known["shoulder_r"],
