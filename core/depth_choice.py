@@ -172,3 +172,15 @@ def alignment_cost(vectors, reference):
     dot = np.einsum("fsi,fi->fs", vectors, reference)
     norm = np.linalg.norm(vectors, axis=2) * np.linalg.norm(reference, axis=1)[:, None]
     return 1.0 - dot / np.maximum(norm, 1e-12)
+
+
+def hinge_sine(first, second, across):
+    """Signed sine of the angle between second segments (..., 3) and the hinge planes of the
+    first (..., 3): the plane containing the first segment normal to the part of ``across``
+    (..., 3; the hinge's nominal axis) perpendicular to it. (...,), 0 for a segment in the
+    plane, positive towards ``across``."""
+    unit = first / np.maximum(np.linalg.norm(first, axis=-1, keepdims=True), 1e-12)
+    axis = across - np.einsum("...i,...i->...", across, unit)[..., None] * unit
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    return np.einsum("...i,...i->...", second, axis) / np.maximum(
+        np.linalg.norm(second, axis=-1), 1e-12)

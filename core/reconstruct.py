@@ -259,12 +259,9 @@ def forearm_turn_out(upper, fore, outwards):
 def hinge_twist(first, second, across):
     """|sine| of the angle between the second segment (F, 3) and the hinge plane of the first
     (F, 3): the plane containing the first segment normal to the part of ``across`` (F, 3; the
-    hinge's nominal axis) perpendicular to it. (F,), 0 for a segment in the plane."""
-    unit = first / np.maximum(np.linalg.norm(first, axis=1, keepdims=True), 1e-12)
-    axis = across - np.einsum("fi,fi->f", across, unit)[:, None] * unit
-    axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-12)
-    return np.abs(np.einsum("fi,fi->f", second, axis)) / np.maximum(
-        np.linalg.norm(second, axis=1), 1e-12)
+    hinge's nominal axis) perpendicular to it (depth_choice.hinge_sine). (F,), 0 for a segment
+    in the plane."""
+    return np.abs(depth_choice.hinge_sine(first, second, across))
 
 
 def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, options,

@@ -27,6 +27,7 @@ import scipy.sparse
 from scipy.optimize import least_squares
 
 from .bone_lengths import STATURE_REST_FRACTION
+from .depth_choice import hinge_sine
 from .skeleton import BONES, JOINT_INDEX, JOINTS
 
 SIGMA_PX = 2.0
@@ -73,13 +74,9 @@ STATURE_WEIGHT = np.array([1.0 if n in ("head", "neck", "spine") else
 def knee_hinge_sine(hip_l, hip_r, hip, knee, ankle):
     """Signed sine of the shin's angle out of the knee's hinge plane, joints (..., 3) -> (...,):
     the plane contains the thigh (hip to knee) and is normal to the part of the hip line
-    (hip_r to hip_l) across the thigh (core.reconstruct.hinge_twist without its absolute value)."""
-    def unit(v):
-        return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
-    thigh = unit(knee - hip)
-    hips = unit(hip_l - hip_r)
-    axis = unit(hips - np.einsum("...i,...i->...", hips, thigh)[..., None] * thigh)
-    return np.einsum("...i,...i->...", unit(ankle - knee), axis)
+    (hip_r to hip_l) across the thigh (depth_choice.hinge_sine, the depth choice's knee limit
+    without its absolute value)."""
+    return hinge_sine(knee - hip, ankle - knee, hip_l - hip_r)
 
 
 def _hinge_of_legs(points):
