@@ -51,10 +51,8 @@ def sample_case_folder(work):
 def cached_tracks(case, seed, sigma, work, *, retrack=False, options=None):
     """Our tracker's Tracks of ``case`` from its markers jittered by seed (0: as given), read
     from the cache in work/tracks or tracked and cached."""
-    import numpy as np
-
     from benchmarks.sources import DecodedClip
-    from core.formats import Markers, Tracks
+    from core.formats import Tracks
     from core.tracker import track_clip
 
     path = os.path.join(work, "tracks", f"{case.name}.seed{seed}.sigma{sigma:g}.pkl")
@@ -63,10 +61,7 @@ def cached_tracks(case, seed, sigma, work, *, retrack=False, options=None):
             d = pickle.load(f)
         return Tracks(image_size=d["size"], fps=d["fps"], frames=d["frames"], xy=d["xy"],
                       confidence=d["conf"])
-    xy = np.asarray(case.markers.xy, np.float64)
-    if seed:
-        xy = xy + np.random.default_rng(seed).normal(0.0, sigma, xy.shape)
-    markers = Markers(image_size=case.markers.image_size, frame=case.markers.frame, xy=xy)
+    markers = tracker_cases.jittered_markers(case.markers, seed, sigma)
     tracks = track_clip(DecodedClip(case.clip_path), markers, options=options)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path + ".part", "wb") as f:

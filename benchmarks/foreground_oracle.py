@@ -119,7 +119,6 @@ def main(argv=None):
     tracker_cases.pin(args)
     import numpy as np
 
-    from core.formats import Markers
     from core.metrics import score_2d
 
     run_class = oracle_run_class(args.mode)
@@ -127,11 +126,7 @@ def main(argv=None):
     for case, source, options in tracker_cases.selected_cases(args):
         pck20, lost = [], []
         for seed in range(args.seeds):
-            xy = np.asarray(case.markers.xy, np.float64)
-            if seed:
-                xy = xy + np.random.default_rng(seed).normal(0.0, args.sigma, xy.shape)
-            markers = Markers(image_size=case.markers.image_size, frame=case.markers.frame,
-                              xy=xy)
+            markers = tracker_cases.jittered_markers(case.markers, seed, args.sigma)
             run = run_class(source, markers, true_xy=case.true_xy, options=options)
             for _ in run.steps():
                 pass

@@ -26,16 +26,12 @@ def jittered_scores(case, source, options, seeds, sigma):
     """pck20 and lost of each seed's run on one case: two (seeds,) float64 arrays."""
     import numpy as np
 
-    from core.formats import Markers
     from core.metrics import score_2d
     from core.tracker import track_clip
 
     pck20, lost = [], []
     for seed in range(seeds):
-        xy = np.asarray(case.markers.xy, np.float64)
-        if seed:
-            xy = xy + np.random.default_rng(seed).normal(0.0, sigma, xy.shape)
-        markers = Markers(image_size=case.markers.image_size, frame=case.markers.frame, xy=xy)
+        markers = tracker_cases.jittered_markers(case.markers, seed, sigma)
         tracks = track_clip(source, markers, options=options)
         scores = score_2d(tracks.xy, case.true_xy, case.visible, case.scored)
         pck20.append(scores["pck20"])

@@ -4,6 +4,8 @@ arguments and the loop over the selected cases in a process pinned to one CPU.
     add_arguments(parser)    --clips, --only, --options (TrackerOptions as JSON), --cpu
     pin(args)                this process on one CPU, OpenCV, OpenMP and BLAS at one thread
     selected_cases(args)     yields (Case, DecodedClip, TrackerOptions) per selected case
+    jittered_markers(markers, seed, sigma)
+                             the frame-one markers of one jittered run (seed 0: as given)
 
 Call ``pin`` before anything imports numpy (OpenBLAS reads its thread count when it loads);
 this module imports neither numpy nor OpenCV at the top.
@@ -46,3 +48,17 @@ def selected_cases(args):
         if wanted and case.name not in wanted:
             continue
         yield case, DecodedClip(case.clip_path), options
+
+
+def jittered_markers(markers, seed, sigma):
+    """The markers of one run of the jitter protocol: seed 0 as given, seed k > 0 plus
+    Gaussian noise of ``sigma`` px from numpy default_rng(k) (what an artist's hand varies by).
+    markers: core.formats.Markers; returns a new Markers."""
+    import numpy as np
+
+    from core.formats import Markers
+
+    xy = np.asarray(markers.xy, np.float64)
+    if seed:
+        xy = xy + np.random.default_rng(seed).normal(0.0, sigma, xy.shape)
+    return Markers(image_size=markers.image_size, frame=markers.frame, xy=xy)
