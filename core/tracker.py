@@ -189,9 +189,10 @@ class TrackingRun:
 
     # -- one frame ---------------------------------------------------------------------------
 
-    def _prior(self, state, pred, length_scale, typical, fold=None):
+    def _prior(self, state, pred, length_scale, typical, limit=None):
         """Extra cost of candidates: distance to the prediction, change of length, limits, and
-        ``fold(points (K, 2)) -> (K,)`` (``_fold_cost``: folding onto the parent block)."""
+        ``limit(points (K, 2)) -> (K,)`` (``_limit_cost``: a shin folding onto its thigh, a
+        shoulder or hip off its height along the trunk)."""
         o = self.options
         part = state.part
         lo = part.min_length * state.length_px * length_scale
@@ -212,12 +213,12 @@ class TrackingRun:
                    + c_ref * np.log(np.maximum(lengths, 1e-3) / reference) ** 2)
             if np.minimum.reduce(lengths) < lo or np.maximum.reduce(lengths) > hi:
                 out[(lengths < lo) | (lengths > hi)] = np.inf
-            if fold is not None:
-                out += typical * fold(points)
+            if limit is not None:
+                out += typical * limit(points)
             return out
         return cost
 
-    def _fold_cost(self, state, anchor, pos, offset):
+    def _limit_cost(self, state, anchor, pos, offset):
         """Cost (x the part's typical D) of candidate tips (K, 2), crop pixels, that fold the
         block onto its parent block (``limb_fold.fold_hinge``, squared), or of a shoulder or
         hip off its height along the trunk (``trunk_rise.RiseLimit``); None without a limit.
@@ -288,8 +289,8 @@ class TrackingRun:
                     tip_pred = from_trunk(self._local_prev[state.tip],
                                           trunk_frame(pos[NECK], pos[PELVIS]))
                 tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
-                fold = self._fold_cost(state, anchor - offset, pos, offset)
-                prior = self._prior(state, tip_pred - offset, scale, typical, fold)
+                limit = self._limit_cost(state, anchor - offset, pos, offset)
+                prior = self._prior(state, tip_pred - offset, scale, typical, limit)
                 searches.append(AnchoredSearch(
                     state.model, anchor=anchor - offset, tip=tip_pred - offset, width=width,
                     width_per_length=part.width_ratio if width is None else None, walk=walk,

@@ -257,12 +257,12 @@ def test_shin_search_pays_for_folding_onto_the_thigh(rng):
     by_tip = {state.tip: state for state in run.parts}
     knee, hip = xy[JOINT_INDEX["knee_l"]], xy[JOINT_INDEX["hip_l"]]
     shin = by_tip[JOINT_INDEX["ankle_l"]]
-    fold = run._fold_cost(shin, knee, xy, np.zeros(2))
+    fold = run._limit_cost(shin, knee, xy, np.zeros(2))
     thigh = hip - knee
     side = np.array([-thigh[1], thigh[0]])
     out = fold(np.array([knee - thigh, knee + side, knee + 0.5 * thigh]))
     np.testing.assert_allclose(out, [0.0, 0.0, TrackerOptions().fold_weight], atol=1e-12)
-    assert run._fold_cost(by_tip[JOINT_INDEX["wrist_l"]], xy[JOINT_INDEX["elbow_l"]], xy,
+    assert run._limit_cost(by_tip[JOINT_INDEX["wrist_l"]], xy[JOINT_INDEX["elbow_l"]], xy,
                           np.zeros(2)) is None
 
 

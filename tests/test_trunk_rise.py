@@ -57,7 +57,7 @@ def test_the_trackers_shoulder_and_hip_priors_carry_the_limit(rng):
     by_tip = {state.tip: state for state in run.parts}
     for name in ("shoulder_l", "hip_r"):
         joint = JOINT_INDEX[name]
-        cost = run._fold_cost(by_tip[joint], xy[JOINT_INDEX["chest"]], xy, np.zeros(2))
+        cost = run._limit_cost(by_tip[joint], xy[JOINT_INDEX["chest"]], xy, np.zeros(2))
         trunk = xy[JOINT_INDEX["pelvis"]] - xy[JOINT_INDEX["neck"]]
         lower = xy[joint] + 0.3 * trunk
         expected = o.rise_weight * ((0.3 - o.rise_slack) / o.rise_scale) ** 2
