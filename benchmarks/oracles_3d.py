@@ -1,8 +1,10 @@
 """Which step of the 3D reconstruction loses the most: the full method with parts of the truth.
 
-    python benchmarks/oracles_3d.py [--clips walk,run-side,wave,cmu-walk]
+    python benchmarks/oracles_3d.py [--clips walk,run-side,wave,cmu-walk] [--work W --seeds N]
 
-For each bench clip with 3D truth, from tracks made from gt.json, with the true focal length and
+For each bench clip with 3D truth, from tracks made from gt.json (or, with --work, from our
+tracker's tracks of benchmarks/e2e_jitter.py's cache in W, seeds 0 .. N-1, the mean over them;
+run e2e_jitter.py with the same W first), with the true focal length and
 the actor's stature (benchmarks.reconstruction.actor_stature_m), the full method's steps
 (core.reconstruct: bone lengths, key triangle, centre to fringe, refinement) run with one or
 more of them replaced by the truth:
@@ -12,7 +14,8 @@ more of them replaced by the truth:
 - choice: in every group of core.reconstruct.JOINT_GROUPS (or only those named after
   "choice:"), on every frame the candidate (near / far / in-plane per joint) closest to the
   truth relative to the group's anchor, instead of the Viterbi path.
-Prints mpjpe / pa_mpjpe (mm) before and after the refinement, one line per combination.
+Prints mpjpe / pa_mpjpe (mm) before and after the refinement, one line per combination. The
+steps are core.reconstruct.solve's (torso repair, torso pose included), with their defaults.
 """
 
 import argparse
@@ -37,6 +40,8 @@ from core.reconstruct import (AXES_SIGMA_S, BONE_BETWEEN, IN_PLANE_SHORTFALL,  #
                               JOINT_GROUPS, SolveOptions, _group_unary,
                               group_step_cost, smooth_tracks)
 from core.refine import refine_clip  # noqa: E402
+from core.torso_pose import choose_torso_axes  # noqa: E402
+from core.torso_repair import repair_torso  # noqa: E402
 from core.skeleton import BONES, JOINT_INDEX, KEY_TRIANGLE  # noqa: E402
 
 CLIPS = os.path.join(os.path.dirname(REPO), "shared", "bench", "clips")
@@ -91,14 +96,16 @@ def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, tr
     return xyz
 
 
-def solve_with_truth(case, parts):
-    """((mpjpe, pa_mpjpe) before refinement, the same after) in mm for one case."""
-    tracks = tracks_from_ground_truth(case)
+def solve_with_truth(case, parts, tracks):
+    """((mpjpe, pa_mpjpe) before refinement, the same after) in mm for one case's tracks
+    (core.formats.Tracks, at least as many frames as the truth; scored on the truth's)."""
     truth, height = case.true_xyz, actor_stature_m(case.folder)
     options = SolveOptions()
     focal_px = CameraSpec(focal_px=case.camera["focal_px"]).focal_in_pixels(tracks.image_size)
     principal_point = CameraSpec().principal_point_px(tracks.image_size)
-    xy, confidence = tracks.xy, tracks.confidence
+    frames = len(truth)
+    confidence = np.clip(tracks.confidence[:frames], 0.0, 1.0)
+    xy = repair_torso(tracks.xy[:frames], confidence)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     if "lengths" in parts:
         lengths = true_lengths(truth)
@@ -109,7 +116,9 @@ def solve_with_truth(case, parts):
                                     fps=tracks.fps)
     key = truth[:, KEY_INDEX] if "key" in parts else choose_key_triangles(
         smooth_xy, confidence, focal_px, principal_point, lengths,
-        frame_numbers=np.arange(1, len(xy) + 1), fps=tracks.fps)
+        frame_numbers=np.arange(1, len(xy) + 1), fps=tracks.fps,
+        torso_axes=choose_torso_axes(smooth_xy, confidence, focal_px, principal_point, lengths,
+                                     fps=tracks.fps))
     oracle = set()
     for part in parts:
         if part == "choice":
@@ -131,14 +140,28 @@ def main(argv=None):
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--clips", default="walk,run-side,wave,cmu-walk")
     parser.add_argument("--clips-folder", default=CLIPS)
+    parser.add_argument("--work", help="benchmarks/e2e_jitter.py's folder: our tracks, not gt 2D")
+    parser.add_argument("--seeds", type=int, default=6, help="with --work: seeds 0 .. N-1")
+    parser.add_argument("--sigma", type=float, default=1.0, help="with --work: marker noise, px")
     args = parser.parse_args(argv)
     cases = [load_case(os.path.join(args.clips_folder, name)) for name in args.clips.split(",")]
-    print("truth given | " + " | ".join(f"{c.name}: before -> after refinement" for c in cases))
+    if args.work:
+        from benchmarks.e2e_jitter import cached_tracks
+        inputs = {case.name: [cached_tracks(case, seed, args.sigma, args.work)
+                              for seed in range(args.seeds)] for case in cases}
+    else:
+        inputs = {case.name: [tracks_from_ground_truth(case)] for case in cases}
+    source = f"our tracks, {args.seeds} seeds" if args.work else "gt 2D"
+    print(f"truth given ({source}) | "
+          + " | ".join(f"{c.name}: before -> after refinement" for c in cases) + " | mean")
     for parts in COMBINATIONS:
-        cells = []
+        cells, means = [], []
         for case in cases:
-            (m0, p0), (m1, p1) = solve_with_truth(case, parts)
-            cells.append(f"{m0:.0f}/{p0:.0f} -> {m1:.1f}/{p1:.1f}")
+            scores = np.mean([np.ravel(solve_with_truth(case, parts, tracks))
+                              for tracks in inputs[case.name]], axis=0)
+            means.append(scores)
+            cells.append("{:.0f}/{:.0f} -> {:.1f}/{:.1f}".format(*scores))
+        cells.append("{:.0f}/{:.0f} -> {:.1f}/{:.1f}".format(*np.mean(means, axis=0)))
         print(f"{' + '.join(parts) or 'none'} | " + " | ".join(cells), flush=True)
 
 

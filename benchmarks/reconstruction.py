@@ -33,7 +33,8 @@ from core.reconstruct import SolveOptions, solve  # noqa: E402
 from core.skeleton import JOINTS  # noqa: E402
 
 PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False,
-             leg_jitter_cap=False, planted_feet=False, torso_repair=False, torso_pose=False)
+             leg_jitter_cap=False, planted_feet=False, torso_repair=False, torso_pose=False,
+             leg_agreement=False)
 NO_LEG_LIMITS = dict(leg_abduction_limit=False, knee_hinge_limit=False)
 CLIP_WIDE = dict(PAPER, p3p_seed=True, clip_lengths=True, clip_depth_choice=True)
 # (variant name, options, focal given?): each row adds one thing to the row before
@@ -50,6 +51,8 @@ VARIANTS = (
      True),
     ("+ torso pose", dict(CLIP_WIDE, leg_jitter_cap=True, planted_feet=True, torso_repair=True,
                           torso_pose=True), True),
+    ("+ leg agreement", dict(CLIP_WIDE, leg_jitter_cap=True, planted_feet=True, torso_repair=True,
+                             torso_pose=True, leg_agreement=True), True),
     ("+ refinement", dict(refine_knee_hinge=False), True),
     ("+ knee hinge in the refinement (full)", {}, True),
     ("full, focal estimated", {}, False),

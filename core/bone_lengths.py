@@ -35,6 +35,12 @@ FACING_SHARE = 0.6
 # a frame whose rise over spine is further than this share from the clip's median does not
 # measure the key triangle's width
 SHARE_TOLERANCE = 0.2
+# the legs' left/right agreement (SolveOptions.leg_agreement): a pair whose two sides' clip
+# lengths differ by a log ratio d keeps the weight exp(-(d / LEG_AGREEMENT_LOG)^2 / 2) on the
+# clip's length, the rest on the trunk's proportion
+LEG_AGREEMENT_LOG = 0.1
+LEG_BONES = ("thigh", "shin")
+TRUNK_BONES = ("head", "neck", "spine")
 # smoothing over frames of the tracks to measure their jitter
 NOISE_SIGMA_FRAMES = 2.0
 # the leg joints, whose jitter length_jitter_px caps at the clip's median joint jitter
@@ -53,6 +59,30 @@ def symmetric(lengths):
     out = dict(lengths)
     for a, b in BONE_PAIRS:
         out[a] = out[b] = max(lengths[a], lengths[b])
+    return out
+
+
+def agreeing_legs(lengths, table):
+    """Leg lengths {"thigh_l", ..., "shin_r": m} for per-side clip lengths {bone: m} (table
+    {bone: m}: the table's, same height): each pair at the geometric mean, weighted by how well
+    its two sides agree, of the longer side and the trunk's proportion (the table's length
+    times the clip's trunk, head + neck + spine, over the table's),
+
+        w = exp(-(ln(l / r) / LEG_AGREEMENT_LOG)^2 / 2),  L = max(l, r)^w (s_trunk T)^(1 - w).
+
+    A person's legs are equal; a knee or ankle track drifting along the leg lengthens one
+    side's bound, often both (the bound is an upper quantile), and the stature's scale then
+    shrinks the whole body and puts it too close (run-side's chest at 0.88 of its depth from our
+    tracks). Tracks that agree (the bench's ground truth 2D: within 3 %) keep their lengths."""
+    trunk = (sum(lengths[name] for name in TRUNK_BONES)
+             / sum(table[name] for name in TRUNK_BONES))
+    out = {}
+    for bone in LEG_BONES:
+        left, right = lengths[f"{bone}_l"], lengths[f"{bone}_r"]
+        weight = np.exp(-0.5 * (np.log(left / right) / LEG_AGREEMENT_LOG) ** 2)
+        proportion = trunk * table[f"{bone}_l"]
+        out[f"{bone}_l"] = out[f"{bone}_r"] = float(
+            np.exp(weight * np.log(max(left, right)) + (1.0 - weight) * np.log(proportion)))
     return out
 
 
@@ -128,7 +158,8 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     |P_a| sin(angle between the rays), less the lift that the tracks' jitter (``noise_px``
     (16,) px, track_noise_px of the raw tracks) gives that quantile of a noisy bound. The
     ``quantile`` of that bound over the clip is the bone's length (never under LENGTH_FLOOR of
-    the table's), left and right alike; everything, the key triangle included, is then scaled
+    the table's), left and right alike (the longer; with ``options.leg_agreement`` the legs by
+    agreeing_legs); everything, the key triangle included, is then scaled
     to the standing height ``height_m`` (a uniform scale of the triangle scales every depth and
     bound alike, so one pass is exact). The key triangle
     comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``; with
@@ -169,7 +200,8 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     lengths = {name: max(bound[name], LENGTH_FLOOR * table[name]) for name, _h, _t in BONES}
     for name in ("clavicle_l", "clavicle_r", "shoulder_width"):
         lengths[name] = shaped[name]
-    lengths = symmetric(lengths)
+    legs = agreeing_legs(lengths, table) if options.leg_agreement else {}
+    lengths = {**symmetric(lengths), **legs}
     # thigh and shin are near equal in people: each at least LEG_RATIO_FLOOR of the other's
     # length at the table's ratio (a shin seen only foreshortened, standing, from above)
     for side in ("l", "r"):

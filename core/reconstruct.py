@@ -107,7 +107,9 @@ class SolveOptions:
     depth choice's cost for a shin out of the knee's hinge plane by more than
     asin(KNEE_HINGE_TWIST) (hinge_twist); leg_jitter_cap: the bone lengths allow for the knees'
     and ankles' track jitter only up to the clip's median joint jitter
-    (core.bone_lengths.length_jitter_px; else each joint's own); planted_feet: the legs' depth
+    (core.bone_lengths.length_jitter_px; else each joint's own); leg_agreement: a leg pair whose
+    two sides' clip lengths disagree leans towards the trunk's proportion of the table
+    (core.bone_lengths.agreeing_legs; else the longer side); planted_feet: the legs' depth
     choice keeps an ankle whose image stands still at its distance from the camera
     (group_step_cost);
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
@@ -131,6 +133,7 @@ class SolveOptions:
     leg_abduction_limit: bool = True
     knee_hinge_limit: bool = True
     leg_jitter_cap: bool = True
+    leg_agreement: bool = True
     planted_feet: bool = True
     focal_range_px: tuple = (0.4, 4.0)
     refine_max_evaluations: int = 100

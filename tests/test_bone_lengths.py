@@ -1,11 +1,12 @@
 """Bone lengths from the clip (core.bone_lengths): the legs' jitter cap, the key triangle's
-shape against a sliding chest track."""
+shape against a sliding chest track, the legs' left/right agreement."""
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from core.bone_lengths import (clip_bone_lengths, key_triangle_shape, length_jitter_px,
-                               table_lengths, track_noise_px)
+from core.bone_lengths import (LEG_AGREEMENT_LOG, agreeing_legs, clip_bone_lengths,
+                               key_triangle_shape, length_jitter_px, table_lengths,
+                               track_noise_px)
 from core.reconstruct import SolveOptions
 from core.skeleton import JOINT_INDEX
 from core.synthetic import look_at_camera, project, run_motion, walk_motion, world_to_camera
@@ -73,3 +74,56 @@ def test_a_chest_track_sliding_up_does_not_widen_the_key_triangle():
     clean_shape = np.array(key_triangle_shape(clean, table, 0.95))
     slid_shape = np.array(key_triangle_shape(slid, table, 0.95))
     assert np.allclose(slid_shape, clean_shape, rtol=0.03)
+
+
+def test_agreeing_legs_weighs_the_longer_side_by_the_sides_agreement():
+    """Hand-computed: equal sides keep their length; sides one LEG_AGREEMENT_LOG apart keep
+    exp(-1/2) of the log weight on the longer; far apart, the trunk's proportion (here the
+    clip's trunk is 1.1 times the table's)."""
+    table = table_lengths(1.75)
+    lengths = {name: 1.1 * table[name] for name in ("head", "neck", "spine")}
+    thigh, shin = table["thigh_l"], table["shin_l"]
+    lengths.update(thigh_l=1.2 * thigh, thigh_r=1.2 * thigh,
+                   shin_l=1.3 * shin, shin_r=1.3 * shin * np.exp(-LEG_AGREEMENT_LOG))
+    legs = agreeing_legs(lengths, table)
+    assert set(legs) == {"thigh_l", "thigh_r", "shin_l", "shin_r"}
+    assert legs["thigh_l"] == legs["thigh_r"]
+    assert np.isclose(legs["thigh_l"], 1.2 * thigh, rtol=1e-12)
+    weight = np.exp(-0.5)
+    assert np.isclose(legs["shin_l"], (1.3 * shin) ** weight * (1.1 * shin) ** (1 - weight))
+    assert legs["shin_r"] == legs["shin_l"]
+    lengths.update(thigh_r=0.6 * thigh)
+    assert np.isclose(agreeing_legs(lengths, table)["thigh_l"], 1.1 * thigh, rtol=1e-9)
+
+
+def test_a_knee_and_ankle_drifting_down_one_leg_do_not_shrink_the_body():
+    """A 90-frame walk across the view, 0.5 px of noise, whose right knee and ankle tracks slide
+    down the leg to 25 % past their joints over frames 31-90. The right leg's bounds grow, the
+    stature's scale shrinks the body: without the agreement the spine comes out 0.906 of its
+    length (thigh 1.104), with it 0.995 (thigh 1.010). Clean tracks: 1.000 either way."""
+    world = walk_motion(90, fps=30.0, height_m=1.75, speed_mps=1.2, heading_deg=90.0, seed=3)
+    centre = world[:, 3].mean(axis=0)
+    camera = look_at_camera((centre[0] + 3.0, centre[1] - 7.0, 1.3), (centre[0], centre[1], 0.9),
+                            focal_px=900.0, image_size=(960, 540))
+    clean = project(world, camera) + np.random.default_rng(1).normal(0.0, 0.5, (90, 16, 2))
+    truth = world_to_camera(world, camera)
+    spine = np.median(np.linalg.norm(truth[:, JOINT_INDEX["chest"]]
+                                     - truth[:, JOINT_INDEX["pelvis"]], axis=1))
+    drifted = clean.copy()
+    hip = clean[:, JOINT_INDEX["hip_r"]]
+    slide = 0.25 * np.clip((np.arange(90) - 30) / 60.0, 0.0, 1.0)[:, None]
+    for joint in ("knee_r", "ankle_r"):
+        drifted[:, JOINT_INDEX[joint]] += slide * (clean[:, JOINT_INDEX[joint]] - hip)
+
+    def spine_share(xy, agreement):
+        smooth = gaussian_filter1d(xy, SolveOptions().track_sigma_s * 30.0, axis=0,
+                                   mode="nearest")
+        lengths = clip_bone_lengths(smooth, np.ones((90, 16)), 900.0, (479.5, 269.5),
+                                    table_lengths(1.75), 1.75,
+                                    options=SolveOptions(leg_agreement=agreement),
+                                    noise_px=length_jitter_px(xy))
+        return lengths["spine"] / spine
+    assert abs(spine_share(clean, True) - 1.0) < 0.01
+    assert abs(spine_share(clean, False) - 1.0) < 0.01
+    assert spine_share(drifted, False) < 0.92
+    assert abs(spine_share(drifted, True) - 1.0) < 0.02
