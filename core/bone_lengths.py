@@ -73,7 +73,7 @@ def agreeing_legs(lengths, table):
     A person's legs are equal; a knee or ankle track drifting along the leg lengthens one
     side's bound, often both (the bound is an upper quantile), and the stature's scale then
     shrinks the whole body and puts it too close (run-side's chest at 0.88 of its depth from our
-    tracks). Tracks that agree (the bench's ground truth 2D: within 3 %) keep their lengths."""
+    tracks). Tracks that agree (the bench's ground truth 2D: within 1-4 %) keep their lengths."""
     trunk = (sum(lengths[name] for name in TRUNK_BONES)
              / sum(table[name] for name in TRUNK_BONES))
     out = {}
