@@ -23,6 +23,24 @@ JOINTS = (
 )
 JOINT_INDEX = {name: i for i, name in enumerate(JOINTS)}
 
+# The standing heights (metres) a subject may be given: the one limit of the core, the command
+# line and Blender's panel.
+HEIGHT_RANGE_M = (0.5, 2.5)
+
+
+def check_height(height_m):
+    """Raise VidmocapError unless ``height_m`` (metres) is a standing height in HEIGHT_RANGE_M."""
+    from .errors import VidmocapError
+
+    low, high = HEIGHT_RANGE_M
+    try:
+        value = float(height_m)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and low <= value <= high):
+        raise VidmocapError(f"height {height_m} m: expected a standing height between {low} and "
+                            f"{high} m")
+
 # The 15 bones as (bone name, head joint, tail joint): a tree rooted at the pelvis.
 # Bone names are also the armature's bone names in Blender.
 BONES = (
