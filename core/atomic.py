@@ -2,7 +2,8 @@
 
 A writer fills a temporary file beside the target and renames it into place (``os.replace`` is
 atomic on one file system); on any failure the temporary file is removed and the target is left
-as it was. OS errors become a one-line VidmocapError naming the file.
+as it was. The file gets the mode any tool's new file gets, 0666 less the user's umask (the
+temporary file starts 0600). OS errors become a one-line VidmocapError naming the file.
 """
 
 import contextlib
@@ -11,6 +12,14 @@ import os
 import tempfile
 
 from .errors import VidmocapError
+
+
+def new_file_mode():
+    """The mode of a newly created file: 0o666 without the bits of the process's umask."""
+    # os.umask both sets and returns the mask: read it by setting it twice
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 @contextlib.contextmanager
@@ -26,6 +35,7 @@ def atomic_output(path, suffix):
         raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None
     try:
         yield tmp
+        os.chmod(tmp, new_file_mode())
         os.replace(tmp, path)
     except OSError as err:
         raise VidmocapError(f"{path}: cannot write ({err.strerror})") from None

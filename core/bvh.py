@@ -13,12 +13,11 @@ present (camera space otherwise). A bone's twist about itself is not observed by
 single-child joints take the smallest rotation.
 """
 
-import os
-import tempfile
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .atomic import write_text
 from .errors import VidmocapError
 from .skeleton import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT, ROOT_JOINT
 
@@ -159,14 +158,4 @@ def write_bvh(path, skeleton, *, fps):
             local = parent_rotation.T @ rotations[joint]
             values.extend(Rotation.from_matrix(local).as_euler("ZXY", degrees=True))
         lines.append(" ".join(f"{v:.5f}" for v in values))
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".bvh", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write("\n".join(lines) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text(path, "\n".join(lines) + "\n")

@@ -3,64 +3,61 @@
     track CLIP --markers M.json --out tracks.json [--frames A:B] [--keyframes K.json]
     solve tracks.json --out skeleton.json [--focal-mm F --sensor-mm S | --focal-px F] [--height H]
           [--bvh out.bvh]
-    run CLIP --markers M.json --out-dir D      track + solve
-    demo --out-dir D                           the main job on the built-in sample clip
+    run CLIP --markers M.json --out-dir D [--frames A:B] [the camera options of solve]
+                                               track + solve
+    demo --out-dir D [--frames N]              the main job on the built-in sample clip
 
-Bad input exits 2 with one line on stderr naming the problem, and writes no output file.
+Every option and output path is checked before any work: bad input exits 2 with one line on
+stderr naming the problem, and writes no output file. A command that worked ends with a short
+summary on stdout (core.cli_common.print_summary).
 """
 
 import argparse
 import sys
 
+from .cli_common import (CLIP_HELP, FRAMES_HELP, check_output_file, open_track_inputs,
+                         parse_frame_range, print_summary)
 from .errors import VidmocapError
 
 
-def parse_frame_range(text):
-    """'A:B' (either side may be empty) -> (A or None, B or None); raises VidmocapError."""
-    first, sep, last = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        a = int(first) if first.strip() else None
-        b = int(last) if last.strip() else None
-    except ValueError:
-        raise VidmocapError(f"--frames {text!r}: expected A:B, e.g. 1:120") from None
-    if a is not None and b is not None and a > b:
-        raise VidmocapError(f"--frames {text}: the frame range is empty")
-    return a, b
+def check_track_options(args):
+    """Every option of ``track`` and its output path, checked before any work: returns the frame
+    range (A or None, B or None)."""
+    frames = parse_frame_range(args.frames) if args.frames else (None, None)
+    check_output_file(args.out, "--out")
+    return frames
 
 
 def track_command(args):
-    from .formats import check_inside, check_marker_image_size, read_keyframes, read_markers, write_tracks
+    from .formats import write_tracks
     from .progress import StderrProgress
     from .tracker import track_clip
-    from .video import open_video
 
-    source = open_video(args.clip)
-    markers = read_markers(args.markers)
-    check_marker_image_size(markers, source.size, args.markers)
-    first, last = parse_frame_range(args.frames) if args.frames else (None, None)
-    first, last = source.frame_range(first if first is not None else markers.frame, last)
-    if markers.frame != first:
-        raise VidmocapError(f"{args.markers}: marked on frame {markers.frame}, but tracking "
-                            f"starts on frame {first}")
-    keyframes = read_keyframes(args.keyframes) if args.keyframes else None
-    for frame, points in (keyframes or {}).items():
-        check_inside(points, source.size, args.keyframes, frame)
+    frames = check_track_options(args)
+    source, markers, first, last, keyframes = open_track_inputs(args.clip, args.markers, frames,
+                                                                args.keyframes)
     tracks = track_clip(source, markers, first=first, last=last, keyframes=keyframes,
                         progress=StderrProgress("track"))
     write_tracks(args.out, tracks)
+    print_summary("track", [args.out], tracks)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser with its errors in the one-line form of every other bad input."""
+
+    def error(self, message):
+        self.exit(2, f"vidmocap: error: {self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="python -m core", description=__doc__.split("\n")[0])
+    parser = Parser(prog="python -m core", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("track", help="track the 16 joints through a clip from frame-one markers")
-    p.add_argument("clip", help="movie file, image folder or image pattern (frames/%%05d.png)")
+    p.add_argument("clip", help=CLIP_HELP)
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
     p.add_argument("--out", required=True, help="tracks.json to write")
-    p.add_argument("--frames", help="frame range A:B, 1-based, inclusive")
+    p.add_argument("--frames", help=FRAMES_HELP)
     p.add_argument("--keyframes", help="corrections on later frames (marker sets, any joints)")
     p.set_defaults(handler=track_command)
 

@@ -103,9 +103,17 @@ def run_demo(out_dir, *, n_frames=SAMPLE_FRAMES, progress_factory=StderrProgress
     return result
 
 
-def demo_command(args):
+def check_demo_options(args):
+    """Every option of ``demo`` and its output folder, checked before any work."""
+    from .cli_common import check_output_folder
+
     if args.frames < 2:
         raise VidmocapError(f"--frames {args.frames}: the sample needs at least 2 frames")
+    check_output_folder(args.out_dir, "--out-dir")
+
+
+def demo_command(args):
+    check_demo_options(args)
     print_summary(run_demo(args.out_dir, n_frames=args.frames))
 
 

@@ -2,16 +2,21 @@
 
     solve tracks.json --out skeleton.json [--focal-mm F --sensor-mm S | --focal-px F]
           [--height H] [--bvh out.bvh]
-    run CLIP --markers M.json --out-dir D [same camera options]   track + solve
+    run CLIP --markers M.json --out-dir D [--frames A:B] [same camera options]   track + solve
           (writes D/tracks.json, D/skeleton.json, D/skeleton.bvh)
 
-Bad input raises VidmocapError (one line, exit 2) before any file is written.
+Every option and output path is checked before any work; bad input raises VidmocapError (one
+line, exit 2) and no file is written. Each ends with a summary on stdout: the files, the frames,
+the share of joint-frames the tracker lost, the focal length used and where it came from.
 """
 
 import os
-import sys
 
+from .cli_common import (CLIP_HELP, FRAMES_HELP, check_output_file, check_output_folder,
+                         check_positive, focal_origin, make_output_folder, open_track_inputs,
+                         parse_frame_range, print_summary)
 from .errors import VidmocapError
+from .skeleton import HEIGHT_RANGE_M
 
 
 def add_camera_arguments(parser):
@@ -19,62 +24,99 @@ def add_camera_arguments(parser):
     parser.add_argument("--sensor-mm", type=float, help="sensor width in mm (Blender's default 36)")
     parser.add_argument("--focal-px", type=float, help="focal length in pixels")
     parser.add_argument("--height", type=float, default=1.75,
-                        help="the subject's standing height in metres (default 1.75)")
+                        help="the subject's standing height in metres, %g to %g (default 1.75)"
+                             % HEIGHT_RANGE_M)
 
 
-def camera_from_args(args):
+def check_solve_options(args):
+    """The camera and height options of ``solve`` and ``run``, checked before any work:
+    returns the core.camera.CameraSpec they give."""
     from .camera import CameraSpec
+    from .skeleton import check_height
 
     if args.focal_px is not None and (args.focal_mm is not None or args.sensor_mm is not None):
         raise VidmocapError("give the focal length either in mm (--focal-mm, --sensor-mm) or in "
                             "pixels (--focal-px), not both")
+    if (args.focal_mm is None) != (args.sensor_mm is None):
+        raise VidmocapError("a focal length in mm needs the sensor width in mm too "
+                            "(--focal-mm F --sensor-mm S)")
+    check_positive(args.focal_px, "--focal-px", "focal length")
+    check_positive(args.focal_mm, "--focal-mm", "focal length")
+    check_positive(args.sensor_mm, "--sensor-mm", "sensor width")
+    check_height(args.height)
     return CameraSpec(focal_px=args.focal_px, focal_mm=args.focal_mm,
                       sensor_width_mm=args.sensor_mm)
 
 
-def solve_and_write(tracks, args, skeleton_path, bvh_path):
-    from .bvh import write_bvh
-    from .formats import write_skeleton
+def solve_tracks(tracks, camera, args):
+    """Reconstruct ``tracks`` in 3D (core.reconstruct.solve); returns core.formats.Skeleton3D."""
     from .progress import StderrProgress
     from .reconstruct import solve
 
-    camera = camera_from_args(args)
-    camera.focal_in_pixels(tracks.image_size)  # reject a bad camera before the long work
-    skeleton = solve(tracks, camera=camera, height_m=args.height,
-                     progress=StderrProgress("solve"))
-    focal = skeleton.extra["focal"]
-    if focal["source"] != "given":
-        print(f"solve: focal length {focal['source']}: {skeleton.focal_px:.0f} px",
-              file=sys.stderr)
+    return solve(tracks, camera=camera, height_m=args.height, progress=StderrProgress("solve"))
+
+
+def write_skeleton_files(skeleton, tracks, skeleton_path, bvh_path):
+    """Write skeleton.json and (``bvh_path`` not None) the BVH; returns the paths written."""
+    from .bvh import write_bvh
+    from .formats import write_skeleton
+
     write_skeleton(skeleton_path, skeleton)
-    if bvh_path:
-        write_bvh(bvh_path, skeleton, fps=tracks.fps)
+    if not bvh_path:
+        return [skeleton_path]
+    write_bvh(bvh_path, skeleton, fps=tracks.fps)
+    return [skeleton_path, bvh_path]
+
+
+def focal_summary(skeleton, args):
+    return f"{skeleton.focal_px:.0f} px, {focal_origin(skeleton.extra['focal'], args)}"
 
 
 def solve_command(args):
     from .formats import read_tracks
 
+    camera = check_solve_options(args)
+    check_output_file(args.out, "--out")
+    if args.bvh is not None:
+        check_output_file(args.bvh, "--bvh")
     tracks = read_tracks(args.tracks)
-    solve_and_write(tracks, args, args.out, args.bvh)
+    skeleton = solve_tracks(tracks, camera, args)
+    written = write_skeleton_files(skeleton, tracks, args.out, args.bvh)
+    print_summary("solve", written, tracks, focal_line=focal_summary(skeleton, args))
+
+
+def check_run_options(args):
+    """Every option of ``run`` and its output folder, checked before any work: returns
+    (CameraSpec, frame range (A or None, B or None))."""
+    camera = check_solve_options(args)
+    frames = parse_frame_range(args.frames) if args.frames else (None, None)
+    check_output_folder(args.out_dir, "--out-dir")
+    return camera, frames
 
 
 def run_command(args):
-    from .formats import check_marker_image_size, read_markers, write_tracks
+    from .calibrate import check_key_triangle
+    from .formats import write_tracks
+    from .key_triangle import KEY_INDEX
     from .progress import StderrProgress
     from .reconstruct import check_tracks
     from .tracker import track_clip
-    from .video import open_video
 
-    camera_from_args(args)
-    source = open_video(args.clip)
-    markers = read_markers(args.markers)
-    check_marker_image_size(markers, source.size, args.markers)
-    tracks = track_clip(source, markers, progress=StderrProgress("track"))
+    camera, frames = check_run_options(args)
+    source, markers, first, last, _keys = open_track_inputs(args.clip, args.markers, frames)
+    camera.focal_in_pixels(source.size)
+    # the key triangle of the solve is the markers' own (frame one of the tracks is the markers)
+    check_key_triangle(markers.xy[KEY_INDEX], markers.frame)
+    tracks = track_clip(source, markers, first=first, last=last, progress=StderrProgress("track"))
     check_tracks(tracks)
-    os.makedirs(args.out_dir, exist_ok=True)
-    write_tracks(os.path.join(args.out_dir, "tracks.json"), tracks)
-    solve_and_write(tracks, args, os.path.join(args.out_dir, "skeleton.json"),
-                    os.path.join(args.out_dir, "skeleton.bvh"))
+    skeleton = solve_tracks(tracks, camera, args)
+    # every file after the whole work succeeded: a failed solve leaves no tracks.json behind
+    make_output_folder(args.out_dir)
+    tracks_path = os.path.join(args.out_dir, "tracks.json")
+    write_tracks(tracks_path, tracks)
+    written = write_skeleton_files(skeleton, tracks, os.path.join(args.out_dir, "skeleton.json"),
+                                   os.path.join(args.out_dir, "skeleton.bvh"))
+    print_summary("run", [tracks_path] + written, tracks, focal_line=focal_summary(skeleton, args))
 
 
 def add_parsers(sub):
@@ -86,8 +128,10 @@ def add_parsers(sub):
     p.set_defaults(handler=solve_command)
 
     p = sub.add_parser("run", help="track the joints through a clip, then reconstruct in 3D")
-    p.add_argument("clip", help="movie file, image folder or image pattern")
+    p.add_argument("clip", help=CLIP_HELP)
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
-    p.add_argument("--out-dir", required=True, help="folder for tracks.json, skeleton.json, .bvh")
+    p.add_argument("--out-dir", required=True,
+                   help="folder for tracks.json, skeleton.json and skeleton.bvh")
+    p.add_argument("--frames", help=FRAMES_HELP)
     add_camera_arguments(p)
     p.set_defaults(handler=run_command)

@@ -52,6 +52,19 @@ class Tracks:
     confidence: np.ndarray
 
 
+# A joint-frame whose tracking confidence is below this counts as lost: the tracker did not hold
+# the joint there (Blender's Disable Below starts at it).
+LOST_BELOW = 0.3
+
+
+def lost_joint_frames(tracks, below=LOST_BELOW):
+    """(lost, total, below): how many of the tracks' joint-frames have a confidence under
+    ``below`` (or none at all: NaN), out of frames x 16."""
+    conf = np.asarray(tracks.confidence, dtype=np.float64)
+    lost = int(np.count_nonzero(~(conf >= below)))
+    return lost, int(conf.size), below
+
+
 @dataclass
 class Skeleton3D:
     """3D joints in camera space over a run of frames.

@@ -3,8 +3,14 @@
 A clip is never held in memory whole: ``VideoSource.frames`` decodes frame after frame, so memory
 stays flat in the clip's length. Frames are numbered from 1, as in Blender's clip editor.
 Images come out as (H, W, 3) uint8 arrays in OpenCV's BGR order.
+
+A clip is a movie file, a folder of images, a glob or printf pattern (``frames/%05d.png``), or
+the first image of a numbered sequence (``frames/00001.png``), read as Blender's Clip Editor
+reads it: that image is frame 1, and the sequence goes on through the files of the same name
+with the next numbers (``00002.png``, ...) up to the first number missing.
 """
 
+import contextlib
 import glob
 import os
 import re
@@ -16,8 +22,49 @@ from .errors import VidmocapError
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".exr", ".webp")
 
 
+# OpenCV's FFmpeg reads its log level from OPENCV_FFMPEG_LOGLEVEL once, when it first opens a
+# movie: set before that, FFmpeg's own lines ("moov atom not found" for a garbage or empty movie)
+# stay out of what the user sees; our one-line errors say what is wrong instead. -8 is FFmpeg's
+# AV_LOG_QUIET; a level the user set is kept.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+# OpenCV's own log level that prints nothing (cv::utils::logging::LOG_LEVEL_SILENT)
+_OPENCV_SILENT = 0
+
+
 def _natural_key(path):
     return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", os.path.basename(path))]
+
+
+@contextlib.contextmanager
+def quiet_decoders():
+    """Silence OpenCV's own log lines ("[ WARN:0@0.1] ... can't open/read file") while probing a
+    file; the level before is restored after."""
+    before = cv2.getLogLevel()
+    cv2.setLogLevel(_OPENCV_SILENT)
+    try:
+        yield
+    finally:
+        cv2.setLogLevel(before)
+
+
+def numbered_sequence(path):
+    """The files of the image sequence that starts at image ``path`` (``frames/00001.png``):
+    [path, the same name with the next number, ...] up to the first number missing, the number
+    written with at least as many digits as in ``path`` (Blender's Clip Editor's rule).
+    A name without a number before its extension is a sequence of itself alone."""
+    folder, name = os.path.split(path)
+    match = re.fullmatch(r"(.*?)(\d+)(\.[^.]+)", name)
+    if not match:
+        return [path]
+    head, digits, tail = match.groups()
+    files = []
+    number = int(digits)
+    while True:
+        candidate = os.path.join(folder, f"{head}{number:0{len(digits)}d}{tail}")
+        if not os.path.isfile(candidate):
+            return files
+        files.append(candidate)
+        number += 1
 
 
 class VideoSource:
@@ -42,16 +89,24 @@ class VideoSource:
                 raise VidmocapError(f"{self.path}: no images match")
         elif not os.path.exists(self.path):
             raise VidmocapError(f"{self.path}: no such clip")
+        elif self.path.lower().endswith(IMAGE_EXTENSIONS):
+            self._images = numbered_sequence(self.path)
+            if len(self._images) < 2:
+                raise VidmocapError(
+                    f"{self.path}: one image, not a clip; give a movie, a folder of images or "
+                    "the first image of a numbered sequence (frames/00001.png)")
         if self._images is not None:
-            first = cv2.imread(self._images[0], cv2.IMREAD_COLOR)
+            with quiet_decoders():
+                first = cv2.imread(self._images[0], cv2.IMREAD_COLOR)
             if first is None:
                 raise VidmocapError(f"{self._images[0]}: not a readable image")
             self.size = (first.shape[1], first.shape[0])
             self.fps = float(fps or 30.0)
             self.frame_count = len(self._images)
         else:
-            cap = cv2.VideoCapture(self.path)
-            ok, first = cap.read() if cap.isOpened() else (False, None)
+            with quiet_decoders():
+                cap = cv2.VideoCapture(self.path)
+                ok, first = cap.read() if cap.isOpened() else (False, None)
             if not ok:
                 cap.release()
                 raise VidmocapError(f"{self.path}: not a readable movie or image sequence")
@@ -62,7 +117,8 @@ class VideoSource:
             self.frame_count = count if count > 0 else self._count_frames()
 
     def _count_frames(self):
-        cap = cv2.VideoCapture(self.path)
+        with quiet_decoders():
+            cap = cv2.VideoCapture(self.path)
         n = 0
         while cap.grab():
             n += 1

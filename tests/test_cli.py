@@ -165,7 +165,7 @@ def test_demo_out_dir_that_is_a_file(capsys, tmp_path):
     blocker.write_text("a file, not a folder")
     code, err = _run(capsys, ["demo", "--out-dir", blocker, "--frames", "4"])
     assert code == 2 and len(err) == 1
-    assert err[0].startswith(f"vidmocap: error: {blocker}: cannot create the output folder")
+    assert err[0] == f"vidmocap: error: {blocker}: --out-dir names a file, not a folder"
 
 
 def test_demo_scores_a_reconstruction_against_the_samples_truth(case, capsys):

@@ -24,9 +24,9 @@ def _walk_tracks(path, frames=20, collinear_key=False):
     return path
 
 
-def _run(capsys, argv):
+def _run(capsys, argv, *, stream="err"):
     code = main([str(a) for a in argv])
-    return code, capsys.readouterr().err.strip().splitlines()
+    return code, getattr(capsys.readouterr(), stream).strip().splitlines()
 
 
 def test_a_good_solve_writes_the_skeleton_and_the_bvh(capsys, tmp_path):
@@ -43,11 +43,11 @@ def test_a_good_solve_writes_the_skeleton_and_the_bvh(capsys, tmp_path):
 
 def test_an_estimated_focal_length_is_reported(capsys, tmp_path):
     tracks = _walk_tracks(tmp_path / "tracks.json")
-    code, err = _run(capsys, ["solve", tracks, "--out", tmp_path / "skeleton.json"])
+    code, out = _run(capsys, ["solve", tracks, "--out", tmp_path / "skeleton.json"],
+                     stream="out")
     assert code == 0
-    reported = [line for line in err if line.startswith("solve: focal length ")]
+    reported = [line for line in out if line.startswith("  focal length ")]
     assert len(reported) == 1
-    assert reported[0].endswith(" px")
     assert any(source in reported[0] for source in
                ("estimated (upright figure)", "estimated (bone lengths)", "fallback (50 mm)"))
 
