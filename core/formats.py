@@ -52,6 +52,11 @@ class Tracks:
     confidence: np.ndarray
 
 
+# The largest frame number and image side a file may give (beyond them a number is a mistake,
+# and frame numbers stay well inside int64).
+MAX_FRAME = 10**9
+MAX_IMAGE_SIDE = 10**6
+
 # A joint-frame whose tracking confidence is below this counts as lost: the tracker did not hold
 # the joint there (Blender's Disable Below starts at it).
 LOST_BELOW = 0.3
@@ -94,11 +99,42 @@ def load_json(path, what):
         raise VidmocapError(f"{path}: not JSON ({err.msg} at line {err.lineno})") from None
 
 
+def _is_number(value, *, nan=False):
+    """A JSON number (not a bool) that is finite as a float (NaN too when ``nan``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range
+        return False
+    return math.isfinite(number) or (nan and math.isnan(number))
+
+
+def _numbers(value, shape, *, nan=False):
+    """``value`` as a float64 array of ``shape`` when it is nested lists of exactly that shape
+    holding numbers (``_is_number``); None otherwise."""
+    def fits(v, dims):
+        if not dims:
+            return _is_number(v, nan=nan)
+        return isinstance(v, list) and len(v) == dims[0] and all(fits(x, dims[1:]) for x in v)
+    return np.array(value, dtype=np.float64).reshape(shape) if fits(value, shape) else None
+
+
+def _frame_numbers(value, path):
+    """'frames': a non-empty increasing list of frame numbers from 1 -> (F,) int64."""
+    if (not isinstance(value, list) or not value
+            or not all(isinstance(f, int) and not isinstance(f, bool) and 1 <= f <= MAX_FRAME
+                       for f in value)):
+        raise VidmocapError(f"{path}: 'frames' must be a non-empty list of frame numbers from 1")
+    frames = np.array(value, dtype=np.int64)
+    if np.any(np.diff(frames) <= 0):
+        raise VidmocapError(f"{path}: 'frames' must be increasing, without repeats")
+    return frames
+
+
 def _point(value, path, joint):
-    ok = (isinstance(value, (list, tuple)) and len(value) == 2
-          and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                  for v in value))
-    if not ok:
+    if not (isinstance(value, (list, tuple)) and len(value) == 2
+            and all(_is_number(v) for v in value)):
         raise VidmocapError(f"{path}: joint {joint!r} is not an [x, y] pair of numbers")
     return float(value[0]), float(value[1])
 
@@ -106,7 +142,8 @@ def _point(value, path, joint):
 def _image_size(data, path):
     size = data.get("image_size")
     if (not isinstance(size, (list, tuple)) or len(size) != 2
-            or not all(isinstance(v, int) and v > 0 for v in size)):
+            or not all(isinstance(v, int) and not isinstance(v, bool) and 0 < v <= MAX_IMAGE_SIDE
+                       for v in size)):
         raise VidmocapError(f"{path}: 'image_size' must be [width, height] in pixels")
     return int(size[0]), int(size[1])
 
@@ -151,7 +188,7 @@ def _parse_marker_set(data, path, *, require_all):
         raise VidmocapError(f"{path}: not a marker file (needs 'image_size', 'frame' and 'joints')")
     size = _image_size(data, path)
     frame = data.get("frame", 1)
-    if not isinstance(frame, int) or isinstance(frame, bool) or frame < 1:
+    if not isinstance(frame, int) or isinstance(frame, bool) or not 1 <= frame <= MAX_FRAME:
         raise VidmocapError(f"{path}: 'frame' must be a frame number from 1")
     points = parse_joint_points(data["joints"], path, require_all=require_all)
     check_inside(points, size, path, frame)
@@ -208,15 +245,13 @@ def write_tracks(path, tracks):
 
 
 def read_tracks(path):
-    """Read a tracks.json; returns Tracks. Raises VidmocapError naming the file and joint."""
+    """Read a tracks.json; returns Tracks. Raises VidmocapError naming the file and joint.
+
+    A point may be null (or NaN): the joint has no position on that frame."""
     data = load_json(path, "tracks")
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict) or "frames" not in data:
         raise VidmocapError(f"{path}: not a tracks file (needs 'frames' and 'joints')")
-    frames = np.asarray(data["frames"])
-    if frames.ndim != 1 or frames.size == 0 or frames.dtype.kind not in "iu":
-        raise VidmocapError(f"{path}: 'frames' must be a non-empty list of frame numbers")
-    if np.any(np.diff(frames) <= 0):
-        raise VidmocapError(f"{path}: 'frames' must be increasing, without repeats")
+    frames = _frame_numbers(data["frames"], path)
     n = frames.size
     xy = np.empty((n, len(JOINTS), 2))
     conf = np.ones((n, len(JOINTS)))
@@ -225,26 +260,32 @@ def read_tracks(path):
         if entry is None:
             raise VidmocapError(f"{path}: joint {name!r} is missing")
         points = entry.get("xy") if isinstance(entry, dict) else entry
-        try:
-            arr = np.array([[np.nan, np.nan] if p is None else p for p in points], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise VidmocapError(f"{path}: joint {name!r} has malformed 'xy'") from None
-        if arr.shape != (n, 2):
-            raise VidmocapError(f"{path}: joint {name!r} has {len(arr)} points for {n} frames")
+        if not isinstance(points, list):
+            raise VidmocapError(f"{path}: joint {name!r} has malformed 'xy'")
+        if len(points) != n:
+            raise VidmocapError(f"{path}: joint {name!r} has {len(points)} points for {n} frames")
+        arr = _numbers([[math.nan, math.nan] if p is None else p for p in points], (n, 2),
+                       nan=True)
+        if arr is None:
+            raise VidmocapError(f"{path}: joint {name!r} has malformed 'xy' (each point is "
+                                "[x, y] or null)")
         xy[:, i] = arr
         if isinstance(entry, dict) and "confidence" in entry:
-            try:
-                c = np.asarray(entry["confidence"], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise VidmocapError(f"{path}: joint {name!r} has a confidence that is not a number") from None
-            if c.shape != (n,):
-                raise VidmocapError(f"{path}: joint {name!r} has {c.size} confidences for {n} frames")
+            c = entry["confidence"]
+            if not isinstance(c, list) or len(c) != n:
+                raise VidmocapError(f"{path}: joint {name!r} needs one confidence per frame "
+                                    f"({n})")
+            c = _numbers(c, (n,))
+            if c is None:
+                raise VidmocapError(f"{path}: joint {name!r} has a confidence that is not a number")
             if not np.all((c >= 0) & (c <= 1)):
                 raise VidmocapError(f"{path}: joint {name!r} has a confidence outside [0, 1]")
             conf[:, i] = c
     size = _image_size(data, path) if "image_size" in data else (0, 0)
-    return Tracks(image_size=size, fps=float(data.get("fps", 30.0)), frames=frames.astype(np.int64),
-                  xy=xy, confidence=conf)
+    fps = data.get("fps", 30.0)
+    if not (_is_number(fps) and fps > 0):
+        raise VidmocapError(f"{path}: 'fps' must be a positive number")
+    return Tracks(image_size=size, fps=float(fps), frames=frames, xy=xy, confidence=conf)
 
 
 def skeleton_to_dict(skeleton):
@@ -266,25 +307,24 @@ def read_skeleton(path):
     data = load_json(path, "skeleton")
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict) or "camera" not in data:
         raise VidmocapError(f"{path}: not a skeleton file (needs 'frames', 'camera' and 'joints')")
-    try:
-        frames = np.asarray(data["frames"], dtype=np.int64)
-    except (KeyError, TypeError, ValueError):
-        raise VidmocapError(f"{path}: 'frames' must be a list of frame numbers") from None
+    frames = _frame_numbers(data.get("frames"), path)
     xyz = np.empty((frames.size, len(JOINTS), 3))
     for i, name in enumerate(JOINTS):
         if name not in data["joints"]:
             raise VidmocapError(f"{path}: joint {name!r} is missing")
-        try:
-            arr = np.asarray(data["joints"][name], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise VidmocapError(f"{path}: joint {name!r} has coordinates that are not numbers") from None
-        if arr.shape != (frames.size, 3):
-            raise VidmocapError(f"{path}: joint {name!r} has the wrong shape {arr.shape}")
+        arr = _numbers(data["joints"][name], (frames.size, 3))
+        if arr is None:
+            raise VidmocapError(f"{path}: joint {name!r} needs one [X, Y, Z] of finite numbers "
+                                f"per frame ({frames.size})")
         xyz[:, i] = arr
     cam = data["camera"]
     if not isinstance(cam, dict) or "focal_px" not in cam or "principal_point" not in cam:
         raise VidmocapError(f"{path}: 'camera' needs 'focal_px' and 'principal_point'")
+    if not (_is_number(cam["focal_px"]) and cam["focal_px"] > 0):
+        raise VidmocapError(f"{path}: the camera's 'focal_px' must be a positive number")
+    principal_point = _numbers(cam["principal_point"], (2,))
+    if principal_point is None:
+        raise VidmocapError(f"{path}: the camera's 'principal_point' must be [x, y] in pixels")
     extra = {k: v for k, v in data.items() if k not in ("frames", "units", "camera", "joints")}
     return Skeleton3D(frames=frames, xyz=xyz, focal_px=float(cam["focal_px"]),
-                      principal_point=np.asarray(cam["principal_point"], dtype=np.float64),
-                      extra=extra)
+                      principal_point=principal_point, extra=extra)
