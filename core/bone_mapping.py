@@ -188,8 +188,9 @@ def load_preset(path):
     data = load_json(path, "bone-mapping preset")
     if not isinstance(data, dict) or data.get("format") != PRESET_FORMAT:
         raise VidmocapError(f"{path}: not a VidMocap bone-mapping preset")
-    if data.get("version") != PRESET_VERSION:
-        raise VidmocapError(f"{path}: preset version {data.get('version')!r} is not supported")
+    version = data.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version != PRESET_VERSION:
+        raise VidmocapError(f"{path}: preset version {version!r} is not supported")
     mapping = data.get("mapping")
     if not isinstance(mapping, dict):
         raise VidmocapError(f"{path}: 'mapping' must map slots to bone names")

@@ -113,7 +113,8 @@ def open_track_inputs(clip, markers_path, frames, keyframes_path=None):
     first, last = source.frame_range(first if first is not None else markers.frame, last)
     if markers.frame != first:
         raise VidmocapError(f"{markers_path}: marked on frame {markers.frame}, but tracking "
-                            f"starts on frame {first} (--frames A:B starts on the markers' frame)")
+                            f"starts on frame {first} (--frames A:B must start on the markers' "
+                            "frame)")
     if first == last:
         raise VidmocapError(f"{source.path}: frames {first}:{last} are one frame; tracking needs "
                             "at least two")

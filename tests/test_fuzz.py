@@ -3,9 +3,10 @@ per format (markers, keyframes, tracks.json, skeleton.json, the bone-mapping pre
 generated command lines per command. Each either reads as a well-formed result or fails with one
 VidmocapError line naming the file; nothing is ever written and nothing else is ever raised.
 
-Documents are drawn field by field from the valid value or from any JSON value (so most
-documents are wrong in one or a few places, the way a hand-edited file goes wrong), and from
-bytes that are not JSON at all. The runs are derandomized: the same documents on every machine.
+Documents are valid ones with up to three changes anywhere (a value replaced by one of the wrong
+types, shapes or numbers readers trip on, a key or element removed or added), so most are wrong
+in one or a few places, the way a hand-edited file goes wrong; others are cut-off JSON or bytes
+that are not JSON at all. The runs are derandomized: the same documents on every machine.
 """
 
 import contextlib
@@ -34,8 +35,8 @@ SIZE = (64, 48)
 
 # Values put in place of a field: the JSON values that break readers (wrong types, shapes and
 # numbers), and any number or short string.
-ODD_VALUES = [None, True, False, 0, -1, 1, 2, 0.5, -0.0, 10**30, 10**400, 1e308, math.nan, math.inf,
-              -math.inf, "", "1", "x", [], {}, [[]], [None], [1], [1, 2], [1, 2, 3], [[1, 2]],
+ODD_VALUES = [None, True, False, 0, -1, 1, 2, 0.5, -0.0, 10**30, 10**400, 1e308, math.nan,
+              math.inf, -math.inf, "", "1", "x", [], {}, [[]], [None], [1], [1, 2], [1, 2, 3], [[1, 2]],
               ["1", "2"], [math.nan, 1], [1, [2]], {"x": 1}, {"xy": []}, {"": None}]
 KEYS = JOINTS + ("tail", "", "frame", "frames", "joints", "xy", "confidence", "image_size",
                  "camera", "focal_px", "mapping", "version", "pelvis")
@@ -57,7 +58,8 @@ def _odd_value(rnd):
 def _positions(doc, at=()):
     """Every position in a JSON document, as key paths from the root."""
     yield at
-    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    items = (doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list)
+             else ())
     for key, value in items:
         yield from _positions(value, at + (key,))
 
@@ -222,8 +224,9 @@ def test_fuzzed_documents_read_well_or_fail_in_one_line(tmp_path, reader, docs, 
 
 safe_names = st.text(string.ascii_letters + string.digits + "_.-", min_size=1, max_size=8).filter(
     lambda s: s not in (".", ".."))
-option_numbers = st.one_of(st.integers().map(str), st.floats().map(str), st.sampled_from(["nan", "inf", "-inf", "1e400",
-                                                              "x", "", "35", "1.75", "0"]))
+option_numbers = st.one_of(st.integers().map(str), st.floats().map(str),
+                           st.sampled_from(["nan", "inf", "-inf", "1e400", "x", "", "35", "1.75",
+                                            "0"]))
 frame_ranges = st.one_of(st.sampled_from(["1:5", "0:3", "5:3", ":", "1:", ":4", "-2:3", "a:b",
                                           "3", "", "1:1", "2:9", "1::2"]),
                          st.text(string.digits + ":- x", max_size=6))
