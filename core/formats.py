@@ -272,9 +272,12 @@ def read_tracks(path):
         xy[:, i] = arr
         if isinstance(entry, dict) and "confidence" in entry:
             c = entry["confidence"]
-            if not isinstance(c, list) or len(c) != n:
-                raise VidmocapError(f"{path}: joint {name!r} needs one confidence per frame "
-                                    f"({n})")
+            if not isinstance(c, list):
+                raise VidmocapError(f"{path}: joint {name!r} has a 'confidence' that is not a "
+                                    "list of numbers")
+            if len(c) != n:
+                raise VidmocapError(f"{path}: joint {name!r} has {len(c)} confidences for {n} "
+                                    "frames")
             c = _numbers(c, (n,))
             if c is None:
                 raise VidmocapError(f"{path}: joint {name!r} has a confidence that is not a number")
