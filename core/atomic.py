@@ -16,10 +16,22 @@ from .errors import VidmocapError
 
 def new_file_mode():
     """The mode of a newly created file: 0o666 without the bits of the process's umask."""
-    # os.umask both sets and returns the mask: read it by setting it twice
+    return 0o666 & ~_umask()
+
+
+def _umask():
+    """The process's umask: from Linux's /proc (read only), else by setting it and setting it
+    back (os.umask both sets and returns it; another thread could create a file in between)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
     mask = os.umask(0o022)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
 
 
 @contextlib.contextmanager

@@ -57,7 +57,7 @@ def build_parser():
     p.add_argument("clip", help=CLIP_HELP)
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
     p.add_argument("--out", required=True, help="tracks.json to write")
-    p.add_argument("--frames", help=FRAMES_HELP)
+    p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)
     p.add_argument("--keyframes", help="corrections on later frames (marker sets, any joints)")
     p.set_defaults(handler=track_command)
 

@@ -104,7 +104,6 @@ def run_command(args):
 
     camera, frames = check_run_options(args)
     source, markers, first, last, _keys = open_track_inputs(args.clip, args.markers, frames)
-    camera.focal_in_pixels(source.size)
     # the key triangle of the solve is the markers' own (frame one of the tracks is the markers)
     check_key_triangle(markers.xy[KEY_INDEX], markers.frame)
     tracks = track_clip(source, markers, first=first, last=last, progress=StderrProgress("track"))
@@ -132,6 +131,6 @@ def add_parsers(sub):
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
     p.add_argument("--out-dir", required=True,
                    help="folder for tracks.json, skeleton.json and skeleton.bvh")
-    p.add_argument("--frames", help=FRAMES_HELP)
+    p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)
     add_camera_arguments(p)
     p.set_defaults(handler=run_command)

@@ -68,7 +68,8 @@ def numbered_sequence(path):
 
 
 class VideoSource:
-    """A movie file, a folder of images, or a glob/printf pattern of images (``frames/%05d.png``).
+    """A movie file, a folder of images, a glob/printf pattern of images (``frames/%05d.png``) or
+    the first image of a numbered sequence (``frames/00001.png``, ``numbered_sequence``).
 
     Attributes: path; size (W, H) int, pixels; fps float; frame_count int.
     """
