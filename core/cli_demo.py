@@ -103,13 +103,14 @@ def run_demo(out_dir, *, n_frames=SAMPLE_FRAMES, progress_factory=StderrProgress
     return result
 
 
-def check_demo_options(args):
-    """Every option of ``demo`` and its output folder, checked before any work."""
+def check_demo_options(args, *, out_dir_option="--out-dir"):
+    """Every option of ``demo`` and its output folder, checked before any work
+    (``out_dir_option``: how the folder was given, for the message)."""
     from .cli_common import check_output_folder
 
     if args.frames < 2:
         raise VidmocapError(f"--frames {args.frames}: the sample needs at least 2 frames")
-    check_output_folder(args.out_dir, "--out-dir")
+    check_output_folder(args.out_dir, out_dir_option)
 
 
 def demo_command(args):

@@ -30,7 +30,8 @@ from vidmocap_addon import clip_data, pipeline  # noqa: E402
 
 
 def run(out_dir, n_frames):
-    cli_demo.check_demo_options(argparse.Namespace(out_dir=out_dir, frames=n_frames))
+    cli_demo.check_demo_options(argparse.Namespace(out_dir=out_dir, frames=n_frames),
+                                out_dir_option="OUT_DIR")
     result = cli_demo.DemoResult(out_dir=out_dir)
     os.makedirs(out_dir, exist_ok=True)
     cli_demo.make_sample(result, n_frames=n_frames, progress=StderrProgress("render sample"))
