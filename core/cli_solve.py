@@ -85,12 +85,20 @@ def solve_command(args):
     print_summary("solve", written, tracks, focal_line=focal_summary(skeleton, args))
 
 
+# What ``run`` writes into its --out-dir
+RUN_FILES = ("tracks.json", "skeleton.json", "skeleton.bvh")
+
+
 def check_run_options(args):
     """Every option of ``run`` and its output folder, checked before any work: returns
     (CameraSpec, frame range (A or None, B or None))."""
     camera = check_solve_options(args)
     frames = parse_frame_range(args.frames) if args.frames else (None, None)
     check_output_folder(args.out_dir, "--out-dir")
+    for name in RUN_FILES:
+        if os.path.isdir(os.path.join(args.out_dir, name)):
+            raise VidmocapError(f"{os.path.join(args.out_dir, name)}: a folder where run writes "
+                                f"its {name}")
     return camera, frames
 
 
@@ -111,10 +119,9 @@ def run_command(args):
     skeleton = solve_tracks(tracks, camera, args)
     # every file after the whole work succeeded: a failed solve leaves no tracks.json behind
     make_output_folder(args.out_dir)
-    tracks_path = os.path.join(args.out_dir, "tracks.json")
+    tracks_path, skeleton_path, bvh_path = (os.path.join(args.out_dir, n) for n in RUN_FILES)
     write_tracks(tracks_path, tracks)
-    written = write_skeleton_files(skeleton, tracks, os.path.join(args.out_dir, "skeleton.json"),
-                                   os.path.join(args.out_dir, "skeleton.bvh"))
+    written = write_skeleton_files(skeleton, tracks, skeleton_path, bvh_path)
     print_summary("run", [tracks_path] + written, tracks, focal_line=focal_summary(skeleton, args))
 
 

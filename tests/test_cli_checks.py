@@ -118,6 +118,13 @@ def test_a_bad_out_dir_is_one_line_and_exit_2(tmp_path, case, kind):
     assert blocker.read_text() == "a file"
 
 
+def test_run_checks_each_file_it_will_write(tmp_path, case):
+    (tmp_path / "skeleton.bvh").mkdir()
+    _refused(["run", case.clip_path, "--markers", case.markers_path, "--out-dir", tmp_path],
+             f"{tmp_path / 'skeleton.bvh'}: a folder where run writes its skeleton.bvh",
+             absent=[tmp_path / "tracks.json"])
+
+
 def test_argparse_errors_are_one_line_too(case):
     _refused(["track", case.clip_path], "python -m core track: the following arguments are "
                                         "required: --markers, --out")
