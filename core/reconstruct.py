@@ -34,7 +34,7 @@ from .camera import CameraSpec, pixel_rays
 from .errors import VidmocapError
 from .formats import Skeleton3D
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
-from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE, check_height
+from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
 from .torso_pose import choose_torso_axes
 from .torso_repair import repair_torso
 
@@ -382,7 +382,8 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     options = options or SolveOptions()
     camera = camera or CameraSpec()
     check_tracks(tracks)
-    check_height(height_m)
+    if not (np.isfinite(height_m) and 0.3 <= height_m <= 3.0):
+        raise VidmocapError(f"height {height_m} m: expected a standing height between 0.3 and 3 m")
     report = progress or (lambda done, total, message="": None)
     xy = np.asarray(tracks.xy, dtype=np.float64)
     check_key_triangle(xy[0, KEY_INDEX], int(tracks.frames[0]))

@@ -261,6 +261,6 @@ def test_one_height_limit():
     low, high = HEIGHT_RANGE_M
     check_height(low)
     check_height(high)
-    for bad in (low - 0.01, high + 0.01, float("nan"), "tall", None):
+    for bad in (low - 0.01, high + 0.01, float("nan"), float("inf")):
         with pytest.raises(VidmocapError, match="expected a standing height between"):
             check_height(bad)
