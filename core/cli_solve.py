@@ -136,8 +136,7 @@ def add_parsers(sub):
     p = sub.add_parser("run", help="track the joints through a clip, then reconstruct in 3D")
     p.add_argument("clip", help=CLIP_HELP)
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
-    p.add_argument("--out-dir", required=True,
-                   help="folder for tracks.json, skeleton.json and skeleton.bvh")
-    p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)
+    p.add_argument("--out-dir", required=True, help="folder for tracks.json, skeleton.json, .bvh")
     add_camera_arguments(p)
+    p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)
     p.set_defaults(handler=run_command)
