@@ -5,7 +5,7 @@
           [--bvh out.bvh]
     run CLIP --markers M.json --out-dir D [--frames A:B] [the camera options of solve]
                                                track + solve
-    demo --out-dir D [--frames N]              the main job on the built-in sample clip
+    demo --out-dir D                           the main job on the built-in sample clip
 
 Every option and output path is checked before any work: bad input exits 2 with one line on
 stderr naming the problem, and writes no output file. A command that worked ends with a short
