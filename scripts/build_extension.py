@@ -16,8 +16,10 @@
    build/stage (removed after a successful build), runs ``blender --command extension validate`` on it and
    ``blender --command extension build --split-platforms`` into --out-dir, then validates each zip.
 
---blender is a command line, e.g. "/work/shared/tools/blender-chroot blender" for the chroot's 4.3.
-Exits 2 with one line on failure.
+Needs Blender 4.2 or later: ``blender`` on PATH, or --blender, a command line, e.g.
+"/work/shared/tools/blender-chroot blender" for the chroot's 4.3; and pip with network access
+for step 1. Exits 2 with one line on failure (Blender missing included, checked before any
+download).
 """
 
 import argparse
@@ -47,11 +49,26 @@ class BuildError(Exception):
 
 def run(command, what):
     print("+", " ".join(shlex.quote(c) for c in command), flush=True)
-    done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        done = subprocess.run(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True)
+    except OSError as err:
+        raise BuildError(f"{what}: cannot run {command[0]!r} ({err.strerror})") from None
     print(done.stdout, end="", flush=True)
     if done.returncode != 0:
         raise BuildError(f"{what} failed (exit {done.returncode})")
     return done.stdout
+
+
+def blender_command(text):
+    """The --blender command line as a list; raises BuildError when its program is not found."""
+    command = shlex.split(text)
+    if not command:
+        raise BuildError("--blender is empty: give the command that runs Blender 4.2 or later")
+    if shutil.which(command[0]) is None:
+        raise BuildError(f"{command[0]!r} not found: put Blender 4.2 or later on PATH, or give "
+                         "--blender \"/path/to/blender\"")
+    return command
 
 
 def fetch_wheels(cache, platforms, python_versions):
@@ -118,10 +135,10 @@ def main(argv=None):
                         choices=list(PLATFORM_TAGS))
     parser.add_argument("--python-versions", nargs="+", default=list(PYTHON_VERSIONS))
     args = parser.parse_args(argv)
-    blender = shlex.split(args.blender)
     build = os.path.join(REPO, "build")
     cache = os.path.join(build, "wheels")
     try:
+        blender = blender_command(args.blender)
         wheels = fetch_wheels(cache, args.platforms, args.python_versions)
         manifest_path = os.path.join(REPO, "blender_manifest.toml")
         with open(manifest_path, encoding="utf-8") as f:
