@@ -72,15 +72,20 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, 
     return float(np.sum(residual[problem.n_reproj:problem.n_reproj + problem.n_bone] ** 2))
 
 
-def _costs(candidates, xy, confidence, principal_point, height_m, options, fps):
-    """focal_cost of each candidate (N,) px: (N,), inf where it does not reconstruct."""
+def _costs(candidates, xy, confidence, principal_point, height_m, options, fps, progress):
+    """focal_cost of each candidate (N,) px: (N,), inf where it does not reconstruct;
+    progress(done, N) before each candidate (and once all are done), or None."""
     costs = []
-    for focal in candidates:
+    for done, focal in enumerate(candidates):
+        if progress is not None:
+            progress(done, len(candidates))
         try:
             costs.append(focal_cost(xy, confidence, focal, principal_point,
                                     height_m=height_m, options=options, fps=fps))
         except VidmocapError:
             costs.append(np.inf)
+    if progress is not None:
+        progress(len(candidates), len(candidates))
     return np.array(costs)
 
 
@@ -102,13 +107,15 @@ def curve_minimum(candidates, costs):
 
 
 def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options, fps=30.0,
-                   frame_numbers=None):
+                   frame_numbers=None, progress=None):
     """(focal_px, info) from tracks xy (F, 16, 2) px at ``fps`` frames per second (frame_numbers
     (F,): the frames' numbers, default 0..F-1). First the upright figure as a vertical reference
     (core.upright_focal), when it is well conditioned; else the bone-length cost's minimum;
     else a 50 mm lens. info: {"focal_px", "source": "estimated (upright figure)", "estimated
     (bone lengths)" or "fallback (50 mm)", "upright": core.upright_focal's info (why it was
-    refused), "candidates": [[f, cost], ...] (the bone-length grid, when it was searched)}."""
+    refused), "candidates": [[f, cost], ...] (the bone-length grid, when it was searched)}.
+    progress: callable(done, total) over the grid's candidates, or None; an exception it raises
+    stops the search and propagates."""
     frame_numbers = np.arange(len(xy)) if frame_numbers is None else np.asarray(frame_numbers)
     focal, upright = upright_focal(xy, confidence, frame_numbers / fps, principal_point,
                                    image_size, height_m=height_m,
@@ -123,7 +130,7 @@ def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, opt
     low, high = options.focal_range_px
     candidates = max(image_size) * np.geomspace(low, high, GRID_SIZE)
     costs = _costs(candidates, sample_xy, sample_conf, principal_point, height_m, options,
-                   fps / step)
+                   fps / step, progress)
     if not np.isfinite(costs).any():
         raise VidmocapError("cannot estimate the focal length: no candidate reconstructs the "
                             "clip; give it with --focal-mm/--sensor-mm or --focal-px")

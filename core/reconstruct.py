@@ -34,7 +34,7 @@ from .camera import CameraSpec, pixel_rays
 from .errors import VidmocapError
 from .formats import Skeleton3D
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
-from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
+from .skeleton import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE, check_height
 from .torso_pose import choose_torso_axes
 from .torso_repair import repair_torso
 
@@ -365,13 +365,44 @@ def check_in_front(xyz, frame_numbers):
                             "length and the key triangle")
 
 
+# Each step's share of the solve's progress, about its share of the time on a 300-frame clip
+# (the focal search and the refinement dominate).
+STEP_SHARE = {"focal": 35.0, "lengths": 5.0, "centre to fringe": 10.0, "refine": 37.0}
+
+
+class _SolveProgress:
+    """``progress(done, total=100, message)`` of the solve from its steps' own progress: step
+    ``message`` at ``done / total`` of its own work is at start + share * done / total percent
+    of the whole (shares: {message: weight}, in order)."""
+
+    def __init__(self, progress, shares):
+        self.progress = progress
+        whole = sum(shares.values())
+        self.span = {}
+        start = 0.0
+        for message, weight in shares.items():
+            self.span[message] = (start, 100.0 * weight / whole)
+            start += 100.0 * weight / whole
+
+    def __call__(self, message, done=0, total=1):
+        if self.progress is not None:
+            start, share = self.span[message]
+            self.progress(min(int(start + share * done / max(total, 1)), 99), 100, message)
+
+    def done(self):
+        if self.progress is not None:
+            self.progress(100, 100, "done")
+
+
 def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     """Reconstruct the 3D skeleton of a clip from its 2D tracks.
 
     tracks: core.formats.Tracks (F >= 2 frames, no NaNs); camera: CameraSpec or None (focal
     estimated); height_m: the subject's standing height, metres; options: SolveOptions;
-    progress: callable(done, total, message). Returns Skeleton3D with xyz (F, 16, 3) camera
-    space metres and extra {"world", "bone_lengths", "focal"}. Raises VidmocapError for
+    progress: callable(done, total, message), done in percent of the solve (total 100),
+    called often (every candidate of the focal search, every evaluation of the refinement);
+    an exception it raises stops the solve and propagates (how a caller interrupts it).
+    Returns Skeleton3D with xyz (F, 16, 3) camera space metres and extra {"world", "bone_lengths", "focal"}. Raises VidmocapError for
     degenerate input (NaNs, < 2 frames, a collinear or zero-size key triangle, joints behind
     the camera).
     """
@@ -382,23 +413,29 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     options = options or SolveOptions()
     camera = camera or CameraSpec()
     check_tracks(tracks)
-    if not (np.isfinite(height_m) and 0.3 <= height_m <= 3.0):
-        raise VidmocapError(f"height {height_m} m: expected a standing height between 0.3 and 3 m")
-    report = progress or (lambda done, total, message="": None)
+    check_height(height_m)
+    focal_px = camera.focal_in_pixels(tracks.image_size)
+    report = _SolveProgress(progress, {"estimating the focal length": STEP_SHARE["focal"]
+                                       if focal_px is None else 0.0,
+                                       "bone lengths": STEP_SHARE["lengths"],
+                                       "centre to fringe": STEP_SHARE["centre to fringe"],
+                                       "refining over the clip": STEP_SHARE["refine"]
+                                       if options.refine else 0.0})
     xy = np.asarray(tracks.xy, dtype=np.float64)
     check_key_triangle(xy[0, KEY_INDEX], int(tracks.frames[0]))
     confidence = np.clip(np.asarray(tracks.confidence, dtype=np.float64), 0.0, 1.0)
     if options.torso_repair:
         xy = repair_torso(xy, confidence)
     principal_point = camera.principal_point_px(tracks.image_size)
-    focal_px = camera.focal_in_pixels(tracks.image_size)
     focal_info = {"focal_px": focal_px, "source": "given"}
     if focal_px is None:
-        report(0, 4, "estimating the focal length")
-        focal_px, focal_info = estimate_focal(xy, confidence, principal_point, tracks.image_size,
-                                              height_m=height_m, options=options,
-                                              fps=tracks.fps, frame_numbers=tracks.frames)
-    report(1, 4, "bone lengths")
+        step = "estimating the focal length"
+        report(step)
+        focal_px, focal_info = estimate_focal(
+            xy, confidence, principal_point, tracks.image_size, height_m=height_m,
+            options=options, fps=tracks.fps, frame_numbers=tracks.frames,
+            progress=lambda done, total: report(step, done, total))
+    report("bone lengths")
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     table = table_lengths(height_m)
@@ -407,21 +444,23 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
                                  noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
                                  fps=tracks.fps)
                if options.clip_lengths else table)
-    report(2, 4, "centre to fringe")
+    report("centre to fringe")
     xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,
                              options=options, frame_numbers=tracks.frames, fps=tracks.fps)
     check_in_front(xyz, tracks.frames)
     if options.refine:
-        report(3, 4, "refining over the clip")
+        step = "refining over the clip"
+        report(step)
         xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                    height_m=height_m, free_lengths=options.refine_lengths,
                                    max_evaluations=options.refine_max_evaluations,
-                                   fps=tracks.fps, knee_hinge=options.refine_knee_hinge)
+                                   fps=tracks.fps, knee_hinge=options.refine_knee_hinge,
+                                   progress=lambda done, total: report(step, done, total))
         check_in_front(xyz, tracks.frames)
-    report(4, 4, "done")
     extra = {"world": world_frame(xyz, height_m=height_m),
              "bone_lengths": {name: round(float(lengths[name]), 5) for name, _h, _t in BONES},
              "shoulder_width_m": round(float(lengths["shoulder_width"]), 5),
              "focal": focal_info}
+    report.done()
     return Skeleton3D(frames=np.asarray(tracks.frames, dtype=np.int64), xyz=xyz,
                       focal_px=float(focal_px), principal_point=principal_point, extra=extra)

@@ -264,14 +264,17 @@ class ClipProblem:
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
                 free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0,
-                knee_hinge=False):
+                knee_hinge=False, progress=None):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
     ``fps`` frames per second; ``knee_hinge``: with the knee-hinge residuals (SolveOptions.
     refine_knee_hinge).
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
     docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
-    ROBUST_SCALE, for core.focal_estimate). Returns (xyz (F, 16, 3), {bone: m}).
+    ROBUST_SCALE, for core.focal_estimate); progress: callable(done, total) before every
+    evaluation of the residuals and of the Jacobian (done: residual evaluations so far, total:
+    max_evaluations); an exception it raises stops the refinement and propagates.
+    Returns (xyz (F, 16, 3), {bone: m}).
     """
     robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
@@ -281,7 +284,20 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M
     start[2:problem.n_points:3] = np.maximum(start[2:problem.n_points:3], 1.01 * MIN_DEPTH_M)
-    result = least_squares(problem.residuals, start, jac=problem.jacobian,
+    residuals, jacobian = problem.residuals, problem.jacobian
+    if progress is not None:
+        evaluations = [0]
+
+        def residuals(params):
+            progress(min(evaluations[0], max_evaluations), max_evaluations)
+            evaluations[0] += 1
+            return problem.residuals(params)
+
+        def jacobian(params):
+            progress(min(evaluations[0], max_evaluations), max_evaluations)
+            return problem.jacobian(params)
+
+    result = least_squares(residuals, start, jac=jacobian,
                            bounds=(lower, np.full(problem.n_params, np.inf)),
                            loss="linear" if robust else loss, f_scale=ROBUST_SCALE, method="trf",
                            tr_solver="lsmr", tr_options={"maxiter": LSMR_ITERATIONS},

@@ -14,6 +14,8 @@ outline, so the shoulder and hip joint spacings below are narrower than those ou
 
 import math
 
+from .errors import VidmocapError
+
 JOINTS = (
     "head_top", "neck", "chest", "pelvis",
     "shoulder_l", "elbow_l", "wrist_l",
@@ -79,6 +81,10 @@ REST_POSE_UNIT = {
     "ankle_r": (-_HIP_HALF, 0.0, 0.039),
 }
 
+# The standing heights the model is for, m, inclusive (a toddler to the tallest adults): the
+# solve refuses others (check_height) and the panel's Subject Height keeps inside them.
+HEIGHT_RANGE_M = (0.5, 2.5)
+
 # Block width as a fraction of the bone's image length, per bone (the paper's n/m of section 3.1):
 # the width of the body part around the bone, from the same anthropometric source.
 BLOCK_WIDTH_RATIO = {
@@ -101,3 +107,12 @@ def bone_lengths(height_m=1.75):
         a, b = REST_POSE_UNIT[head], REST_POSE_UNIT[tail]
         out[name] = height_m * math.dist(a, b)
     return out
+
+
+def check_height(height_m):
+    """Raise VidmocapError unless ``height_m`` is a finite standing height inside HEIGHT_RANGE_M
+    (metres)."""
+    low, high = HEIGHT_RANGE_M
+    if not (math.isfinite(height_m) and low <= height_m <= high):
+        raise VidmocapError(f"height {height_m} m: expected a standing height between {low} and "
+                            f"{high} m")

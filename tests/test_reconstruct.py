@@ -164,3 +164,49 @@ def test_smoothing_lets_a_lost_joint_go():
     smooth = smooth_tracks(xy, confidence, 1.5)
     assert np.abs(smooth - 100.0).max() < 0.05
     assert np.array_equal(smooth_tracks(xy, confidence, 0.0), xy)
+
+
+@pytest.mark.parametrize("height_m, ok", [(0.5, True), (2.5, True), (0.49, False), (2.51, False),
+                                          (float("nan"), False)])
+def test_height_limits_are_the_skeleton_models(height_m, ok):
+    from core.skeleton import HEIGHT_RANGE_M
+    assert HEIGHT_RANGE_M == (0.5, 2.5)
+    tracks, _truth = _walk_clip(frames=6)
+    options = SolveOptions(refine=False)
+    if ok:
+        solve(tracks, camera=CameraSpec(focal_px=FOCAL), height_m=height_m, options=options)
+    else:
+        with pytest.raises(VidmocapError, match="between 0.5 and 2.5 m"):
+            solve(tracks, camera=CameraSpec(focal_px=FOCAL), height_m=height_m, options=options)
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize("camera", [CameraSpec(focal_px=FOCAL), CameraSpec()],
+                         ids=["focal given", "focal estimated"])
+def test_progress_is_percent_often_and_raising_in_it_stops_the_solve(camera):
+    """Build Skeleton's Esc: the solve reports in percent, rising, many times inside its long
+    steps (every focal candidate, every refinement evaluation), and an exception raised by the
+    callback comes out of solve at once."""
+    tracks, _truth = _walk_clip(frames=20)
+    calls = []
+    solve(tracks, camera=camera, height_m=1.75,
+          progress=lambda done, total, message="": calls.append((done, total, message)))
+    done = [d for d, _t, _m in calls]
+    assert all(t == 100 for _d, t, _m in calls) and done == sorted(done) and done[-1] == 100
+    refining = [c for c in calls if c[2] == "refining over the clip"]
+    assert len(refining) >= 5
+    if camera.focal_px is None:
+        assert len([c for c in calls if c[2] == "estimating the focal length"]) >= 13
+    stop_at = len(calls) // 2
+
+    def stopping(done, total, message=""):
+        stopping.calls += 1
+        if stopping.calls == stop_at:
+            raise _Stop
+    stopping.calls = 0
+    with pytest.raises(_Stop):
+        solve(tracks, camera=camera, height_m=1.75, progress=stopping)
+    assert stopping.calls == stop_at

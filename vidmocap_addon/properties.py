@@ -3,13 +3,17 @@
 import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from .core_access import skeleton_model
+
+HEIGHT_MIN_M, HEIGHT_MAX_M = skeleton_model().HEIGHT_RANGE_M  # the solve's own limits
+
 
 class VIDMOCAP_PG_clip(bpy.types.PropertyGroup):
     """Settings of one clip. The camera itself is the clip's own ``tracking.camera``."""
 
     height_m: FloatProperty(
         name="Subject Height", description="Standing height of the person in the clip",
-        default=1.75, min=0.5, max=2.5, unit='LENGTH', precision=3)
+        default=1.75, min=HEIGHT_MIN_M, max=HEIGHT_MAX_M, unit='LENGTH', precision=3)
     estimate_focal: BoolProperty(
         name="Estimate Focal Length",
         description="Estimate the focal length from the clip (bone lengths that stay constant); "
