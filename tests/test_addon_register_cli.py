@@ -137,7 +137,44 @@ def test_cli_missing_clip_fails_with_one_line(addon, tmp_path, capsys):
     code = cli.main(["run", str(tmp_path / "nowhere.mp4"), "--markers", str(markers),
                      "--out", str(tmp_path / "x.blend")])
     text = capsys.readouterr().out
-    assert code == 1 and "no such clip" in text and not (tmp_path / "x.blend").exists()
+    assert code == 2 and "no such clip" in text and not (tmp_path / "x.blend").exists()
+    assert len(text.strip().splitlines()) == 1, text
+
+
+@pytest.mark.parametrize("content", [b"", bytes(range(256)) * 40], ids=["empty", "garbage"])
+def test_cli_clip_blender_cannot_decode_is_one_line_naming_it(generated, tmp_path, capfd,
+                                                               content):
+    """Blender loads an undecodable .mp4 as a 256 x 256 clip of no frames: the command says the
+    clip is unreadable (not that the markers' image size is wrong), exit 2, nothing written, and
+    none of Blender's own loader errors reach the terminal."""
+    folder, _focal = generated
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(content)
+    out = tmp_path / "out"
+    code = cli.main(["run", str(bad), "--markers", str(folder / "walk" / "markers.json"),
+                     "--out", str(out / "x.blend")])
+    captured = capfd.readouterr()
+    assert code == 2, captured.out
+    assert captured.out.strip().splitlines() == [
+        f"vidmocap: {bad}: Blender cannot read its frames (not a movie or image sequence it can "
+        "decode)"]
+    assert captured.err == "" and not out.exists()
+    assert not bpy.data.movieclips  # the check leaves the file empty
+
+
+def test_cli_folder_form_names_an_undecodable_clip_and_goes_on(generated, tmp_path, capsys):
+    folder, focal = generated
+    clips = tmp_path / "clips"
+    shutil.copytree(folder / "walk", clips / "good")
+    shutil.copytree(folder / "walk", clips / "bad")
+    (clips / "bad" / "clip.mp4").write_bytes(bytes(range(256)) * 40)
+    code = cli.main(["run", str(clips), "--out-dir", str(tmp_path / "out"),
+                     "--focal-px", str(focal)])
+    text = capsys.readouterr().out
+    assert code == 1, text
+    assert "1 converted, 1 failed" in text
+    assert f"{clips / 'bad' / 'clip.mp4'}: Blender cannot read its frames" in text
+    assert "image_size" not in text
 
 
 @pytest.fixture(scope="module")

@@ -15,8 +15,9 @@
                                         rig instead of the VidMocap skeleton
 
 One clip failing does not stop the others; a summary ends the run. Exit code: 0 when every clip
-converted, 1 when any failed, 2 for a bad command line (a --retarget rig that cannot be loaded
-included) or a folder with no clips.
+converted, 1 when any failed, 2 for a bad command line (for one clip: a clip Blender cannot
+decode, markers or keyframes that do not read or fit it; a --retarget rig that cannot be loaded)
+or a folder with no clips.
 """
 
 import argparse
@@ -170,6 +171,12 @@ def main(argv, *, stream=None):
         if args.focal_px is not None and args.focal_mm is not None:
             raise _UsageError("give --focal-mm with --sensor-mm, or --focal-px, not both")
         jobs = _jobs(args)
+        if args.markers:  # one clip: unreadable input is a bad command line, found before work
+            job = jobs[0]
+            try:
+                pipeline.check_inputs(job["clip"], job["markers"], job["keyframes"])
+            except vidmocap_error() as err:
+                raise _UsageError(str(err)) from None
         rig = _rig(args)
     except _UsageError as err:
         print(f"vidmocap: {err}", file=out)

@@ -10,6 +10,7 @@ import os
 import bpy
 
 from .core_access import vidmocap_error
+from .quiet import held_output
 
 
 def _frame_range(scene, obj):
@@ -39,7 +40,7 @@ def _ensure_addon(module):
 
 def _run(path, operator, **override):
     try:
-        with bpy.context.temp_override(**override):
+        with bpy.context.temp_override(**override), held_output():  # the exporters' progress
             result = operator()
     except RuntimeError as err:
         message = str(err).strip().splitlines()[-1] if str(err).strip() else "failed"

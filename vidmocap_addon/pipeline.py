@@ -7,6 +7,7 @@ import bpy
 import numpy as np
 
 from . import armature, clip_data, export, preview_render, retarget, tracking
+from .quiet import held_output
 from .core_access import core_module, vidmocap_error
 
 SHEET_FRAMES = 4  # clip frames on the --sheet preview
@@ -93,11 +94,15 @@ def load_clip(path, name):
     if not os.path.exists(path):
         raise vidmocap_error()(f"{path}: no such clip")
     try:
-        clip = bpy.data.movieclips.load(os.path.abspath(path))
+        with held_output():  # an unreadable file makes the image loader print its own error
+            clip = bpy.data.movieclips.load(os.path.abspath(path))
     except RuntimeError as err:
         raise vidmocap_error()(f"{path}: Blender cannot open it ({err})") from None
-    if clip.size[0] <= 0 or clip.size[1] <= 0:
-        raise vidmocap_error()(f"{path}: Blender cannot read its frames")
+    # a file Blender cannot decode still loads, as a 256 x 256 clip of no frames
+    if clip.frame_duration < 1 or clip.size[0] <= 0 or clip.size[1] <= 0:
+        bpy.data.movieclips.remove(clip)
+        raise vidmocap_error()(f"{path}: Blender cannot read its frames (not a movie or image "
+                               "sequence it can decode)")
     clip.name = name
     return clip
 
@@ -120,7 +125,8 @@ def save_blend(path):
     """Save the open file as ``path`` atomically (a temporary file renamed into place)."""
     tmp = _temporary_path(path)
     try:
-        bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=True)
+        with held_output():  # 'Saved copy as ".tmp-..."'
+            bpy.ops.wm.save_as_mainfile(filepath=tmp, copy=True, compress=True)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -161,20 +167,13 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     Raises VidmocapError for bad input. Every file is written under a temporary name and renamed
     into place only once all of them are written: a failure leaves none behind.
     """
-    formats = core_module("formats")
     bvh = core_module("bvh") if bvh_path else None  # fail before any work, not after the .blend
     for path, suffix in ((bvh_path, ".bvh"), (fbx_path, ".fbx"), (sheet_path, ".png")):
         if path:
             _check_export_path(path, suffix)
-    markers = formats.read_markers(markers_path)
-    keyframes = formats.read_keyframes(keyframes_path) if keyframes_path else {}
-    reset_file()
     name = name or os.path.splitext(os.path.basename(os.path.normpath(clip_path)))[0]
-    clip = load_clip(clip_path, name)
+    clip, markers, keyframes = _load_inputs(clip_path, markers_path, keyframes_path, name)
     size = clip_data.clip_size(clip)
-    formats.check_marker_image_size(markers, size, markers_path)
-    for frame, points in keyframes.items():
-        formats.check_inside(points, size, keyframes_path, frame)
     settings = clip.vidmocap
     settings.foot_contact = foot_contact
     if height_m is not None:
@@ -228,6 +227,32 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
             "disabled": int(disabled),
             "planted": int(np.sum(contact["contact"])) if contact else 0,
             "target": target.name if target is not None else None, "skeleton": skeleton}
+
+
+def _load_inputs(clip_path, markers_path, keyframes_path, name):
+    """(MovieClip named ``name`` in an emptied file, core Markers, keyframes {frame: points})
+    once each is read and they agree (the markers' image size is the clip's, every keyframe
+    point inside it). Raises VidmocapError naming the file."""
+    formats = core_module("formats")
+    markers = formats.read_markers(markers_path)
+    keyframes = formats.read_keyframes(keyframes_path) if keyframes_path else {}
+    reset_file()
+    clip = load_clip(clip_path, name)
+    size = clip_data.clip_size(clip)
+    formats.check_marker_image_size(markers, size, markers_path)
+    for frame, points in keyframes.items():
+        formats.check_inside(points, size, keyframes_path, frame)
+    return clip, markers, keyframes
+
+
+def check_inputs(clip_path, markers_path, keyframes_path=None):
+    """Read the clip (through Blender: it must decode its frames), the markers and the keyframes
+    as ``convert`` does, then empty the file again. Raises VidmocapError naming the file; the
+    headless command's check before any work."""
+    try:
+        _load_inputs(clip_path, markers_path, keyframes_path, "vidmocap-check")
+    finally:
+        reset_file()
 
 
 def _place_keyframe(clip, clip_frame, points):

@@ -24,6 +24,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from .core_access import core_module, vidmocap_error
+from .quiet import held_output
 
 PREVIEW_LENS_MM = 35.0
 PREVIEW_SENSOR_MM = 36.0
@@ -89,7 +90,8 @@ def render_preview(scene, armature_obj, clip_path, out_png, *, frames=8, angle_d
             path = os.path.join(work, f"{scene_frame:06d}.png")
             scene.frame_set(scene_frame)
             scene.render.filepath = path
-            bpy.ops.render.render(write_still=True, scene=scene.name)
+            with held_output():  # "Saved: '<temporary png>'"; EGL errors on the first render
+                bpy.ops.render.render(write_still=True, scene=scene.name)
             renders.append(sheet.read_image(path))
     finally:
         saved.restore()
