@@ -4,8 +4,17 @@ Bones are coloured by side (the person's left orange, right blue, the trunk and 
 joints by confidence (red at 0, yellow at 0.5, green at 1). An optional reference (for example
 the ground truth) is drawn as thin magenta lines under the tracks. Frames are streamed from the
 clip: the overlay movie never holds more than one frame, the contact sheet only its tiles.
+
+The movie is H.264 (fourcc avc1: it plays in browsers and QuickTime) where OpenCV's FFmpeg has
+an H.264 encoder; the opencv-python wheels have none, and there it is MPEG-4 Part 2 (mp4v), with
+a one-line note saying so.
 """
 
+import contextlib
+import functools
+import os
+import sys
+import tempfile
 
 import cv2
 import numpy as np
@@ -21,6 +30,8 @@ CENTRE_BGR = (235, 235, 235)
 REFERENCE_BGR = (255, 0, 255)
 MISSING_BGR = (150, 150, 150)
 _SHIFT = 4  # sub-pixel drawing: coordinates in 1/16 pixel
+H264_FOURCC = "avc1"
+FALLBACK_FOURCC = "mp4v"
 _BONE_PAIRS = [(JOINT_INDEX[head], JOINT_INDEX[tail], name) for name, head, tail in BONES]
 
 
@@ -106,31 +117,100 @@ def _tracked_frames(source, tracks):
             yield row_of[number], number, image
 
 
-def write_overlay_video(source, tracks, path, *, reference=None, fps=None, progress=None):
-    """Write an mp4 of the clip's frames with the tracked skeleton drawn on them.
+def fourcc_text(code):
+    """The four characters of a fourcc number (cv2.CAP_PROP_FOURCC), e.g. "avc1"."""
+    code = int(code)
+    return "".join(chr((code >> (8 * k)) & 0xFF) for k in range(4))
+
+
+@contextlib.contextmanager
+def _opencv_silent():
+    """OpenCV's log off for the block: trying a writer whose encoder is missing logs errors."""
+    level = cv2.getLogLevel()
+    cv2.setLogLevel(0)
+    try:
+        yield
+    finally:
+        cv2.setLogLevel(level)
+
+
+@functools.lru_cache(maxsize=8)
+def h264_available(size):
+    """True when OpenCV's FFmpeg writes H.264 movies of ``size`` (W, H) pixels: an avc1 writer
+    opens, takes two black frames, and the file reads back as H.264."""
+    width, height = (int(v) for v in size)
+    black = np.zeros((height, width, 3), np.uint8)
+    with tempfile.TemporaryDirectory(prefix="vidmocap-h264-") as folder, _opencv_silent():
+        path = os.path.join(folder, "probe.mp4")
+        writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*H264_FOURCC), 30.0,
+                                 (width, height))
+        try:
+            if not writer.isOpened():
+                return False
+            writer.write(black)
+            writer.write(black)
+        finally:
+            writer.release()
+        capture = cv2.VideoCapture(path)
+        try:
+            read, _image = capture.read()
+            codec = fourcc_text(capture.get(cv2.CAP_PROP_FOURCC)).lower()
+        finally:
+            capture.release()
+    return bool(read) and codec in ("avc1", "h264")
+
+
+def _note_on_stderr(text):
+    print(text, file=sys.stderr, flush=True)
+
+
+def write_overlay_video(source, tracks, path, *, reference=None, fps=None, progress=None,
+                        note=None):
+    """Write an mp4 of the clip's frames with the tracked skeleton drawn on them; returns the
+    fourcc written, H264_FOURCC or (where OpenCV's FFmpeg cannot write H.264) FALLBACK_FOURCC.
 
     source: VideoSource or a clip path; tracks: core.formats.Tracks; path: .mp4 to write
     (atomically: a temporary file renamed into place); reference: (F, 16, 2) pixels aligned with
     tracks.frames, drawn thin in magenta, or None; fps: default the clip's;
-    progress: callable(done, total).
+    progress: callable(done, total); note: callable(text) given one line when the movie falls
+    back to mp4v (default: printed on stderr). Raises VidmocapError when no writer opens or
+    the movie does not hold every frame.
     """
     source = _as_source(source)
     total = len(tracks.frames)
+    size = tuple(int(v) for v in source.size)
+    fourcc = H264_FOURCC if h264_available(size) else FALLBACK_FOURCC
+    if fourcc == FALLBACK_FOURCC:
+        (note or _note_on_stderr)(f"note: {path}: this OpenCV's FFmpeg has no H.264 encoder; "
+                                  "writing MPEG-4 Part 2 (mp4v), which browsers and QuickTime "
+                                  "may not play")
     with atomic_output(path, ".mp4") as tmp:
-        writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), float(fps or source.fps),
-                                 tuple(source.size))
+        with _opencv_silent():
+            writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*fourcc),
+                                     float(fps or source.fps), size)
+        written = 0
         try:
             if not writer.isOpened():
-                raise VidmocapError(f"{path}: OpenCV cannot write an mp4v movie here")
+                raise VidmocapError(f"{path}: OpenCV cannot write an {fourcc} movie here")
             for done, (row, number, image) in enumerate(_tracked_frames(source, tracks), start=1):
                 draw_skeleton(image, tracks.xy[row], tracks.confidence[row],
                               reference=None if reference is None else reference[row])
                 _label(image, f"frame {number}", scale=max(0.5, source.size[1] / 1080.0))
                 writer.write(image)
+                written = done
                 if progress:
                     progress(done, total)
         finally:
             writer.release()
+        capture = cv2.VideoCapture(tmp)
+        try:
+            held = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
+        finally:
+            capture.release()
+        if held != written:
+            raise VidmocapError(f"{path}: OpenCV wrote {held} of the {written} frames "
+                                f"({fourcc})")
+    return fourcc
 
 
 def contact_sheet_frames(frames, n):

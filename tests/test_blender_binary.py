@@ -192,3 +192,32 @@ def test_installed_command_retargets_and_exports_fbx(installed, case, tmp_path):
                          str(tmp_path / "bad.blend"), "--retarget", f"{rig}:Nope")
     assert code == 2 and "no object 'Nope'" in text, text
     assert not (tmp_path / "bad.blend").exists()
+
+
+OVERLAY_H264 = """
+import json, sys
+sys.path.insert(0, {repo!r})
+import cv2
+from core.overlay import fourcc_text, write_overlay_video
+from core.synthetic import render_case
+case = render_case({folder!r}, n_frames=10, image_size=(320, 180), seed=11)
+notes = []
+fourcc = write_overlay_video(case.clip_path, case.truth_tracks(), {out!r}, note=notes.append)
+capture = cv2.VideoCapture({out!r})
+print("OVERLAY" + json.dumps({{"fourcc": fourcc, "notes": notes,
+                              "codec": fourcc_text(capture.get(cv2.CAP_PROP_FOURCC)),
+                              "frames": int(capture.get(cv2.CAP_PROP_FRAME_COUNT))}}))
+"""
+
+
+def test_overlay_movie_is_h264_with_debians_opencv(tmp_path):
+    """Debian's OpenCV links an FFmpeg with an H.264 encoder (the pip wheels' has none): there
+    overlay.mp4 is H.264, with no fallback note."""
+    script = OVERLAY_H264.format(repo=str(REPO), folder=str(tmp_path / "case"),
+                                 out=str(tmp_path / "overlay.mp4"))
+    done = subprocess.run([str(TOOL), "python", "-c", script], cwd=REPO, capture_output=True,
+                          text=True, timeout=600)
+    line = next((ln for ln in done.stdout.splitlines() if ln.startswith("OVERLAY")), None)
+    assert line is not None, done.stdout + done.stderr
+    result = json.loads(line[len("OVERLAY"):])
+    assert result == {"fourcc": "avc1", "notes": [], "codec": "h264", "frames": 10}, result

@@ -1,12 +1,15 @@
 """Overlay pictures of tracks: skeleton drawing, the overlay movie and the contact sheet."""
 
+import os
+
 import cv2
 import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.overlay import (LEFT_BGR, RIGHT_BGR, confidence_colour, contact_sheet_frames,
-                          draw_skeleton, subject_box, write_contact_sheet, write_overlay_video)
+from core.overlay import (FALLBACK_FOURCC, H264_FOURCC, LEFT_BGR, RIGHT_BGR, confidence_colour,
+                          contact_sheet_frames, draw_skeleton, fourcc_text, subject_box,
+                          write_contact_sheet, write_overlay_video)
 from core.skeleton import JOINT_INDEX
 from core.synthetic import render_case
 from core.video import open_video
@@ -50,9 +53,12 @@ def test_overlay_video_has_every_tracked_frame(case, tmp_path):
     tracks.frames, tracks.xy, tracks.confidence = (tracks.frames[keep], tracks.xy[keep],
                                                    tracks.confidence[keep])
     path = tmp_path / "overlay.mp4"
-    calls = []
-    write_overlay_video(case.clip_path, tracks, path, reference=case.xy[keep],
-                        progress=lambda done, total: calls.append((done, total)))
+    calls, notes = [], []
+    fourcc = write_overlay_video(case.clip_path, tracks, path, reference=case.xy[keep],
+                                 progress=lambda done, total: calls.append((done, total)),
+                                 note=notes.append)
+    assert fourcc in (H264_FOURCC, FALLBACK_FOURCC)
+    assert len(notes) == (fourcc == FALLBACK_FOURCC)
     movie = open_video(path)
     assert movie.size == (320, 180) and movie.frame_count == 8 and movie.fps == 30.0
     assert calls[-1] == (8, 8)
@@ -62,6 +68,47 @@ def test_overlay_video_has_every_tracked_frame(case, tmp_path):
     x, y = np.round(case.xy[3, JOINT_INDEX["pelvis"]]).astype(int)
     assert np.abs(drawn[y - 2:y + 3, x - 2:x + 3] - plain[y - 2:y + 3, x - 2:x + 3]).mean() > 20
     assert [p.name for p in tmp_path.iterdir()] == ["overlay.mp4"]
+
+
+def _opencv_writes_h264(tmp_path, size):
+    """Whether this OpenCV can write H.264 at all, tried here without core.overlay."""
+    path = str(tmp_path / "h264-probe.mp4")
+    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"avc1"), 30.0, size)
+    opened = writer.isOpened()
+    if opened:
+        for _ in range(3):
+            writer.write(np.full((size[1], size[0], 3), 128, np.uint8))
+    writer.release()
+    capture = cv2.VideoCapture(path)
+    read = capture.read()[0]
+    codec = fourcc_text(capture.get(cv2.CAP_PROP_FOURCC)).lower()
+    capture.release()
+    if os.path.exists(path):
+        os.remove(path)
+    return opened and read and codec in ("avc1", "h264")
+
+
+def test_overlay_video_is_h264_where_opencv_can_write_it_else_mp4v_with_a_note(case, tmp_path,
+                                                                               capfd):
+    """Browsers and QuickTime play H.264, not MPEG-4 Part 2: the movie is H.264 whenever this
+    OpenCV's FFmpeg can write it; otherwise mp4v, and one line on stderr says so."""
+    path = tmp_path / "out" / "overlay.mp4"
+    capfd.readouterr()
+    write_overlay_video(case.clip_path, case.truth_tracks(), path)
+    captured = capfd.readouterr()
+    capture = cv2.VideoCapture(str(path))
+    codec = fourcc_text(capture.get(cv2.CAP_PROP_FOURCC)).lower()
+    frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+    capture.release()
+    assert frames == 14
+    if _opencv_writes_h264(tmp_path, (320, 180)):
+        assert codec in ("avc1", "h264") and captured.err == ""
+    else:  # the opencv-python wheels: no H.264 encoder in their FFmpeg
+        assert codec in ("fmp4", "mp4v")
+        lines = captured.err.strip().splitlines()
+        assert len(lines) == 1 and "no H.264 encoder" in lines[0] and str(path) in lines[0]
+    assert captured.out == ""
+    assert sorted(p.name for p in path.parent.iterdir()) == ["overlay.mp4"]
 
 
 def test_overlay_refuses_tracks_of_another_size(case, tmp_path):
