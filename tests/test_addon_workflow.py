@@ -199,6 +199,82 @@ def test_stopping_keeps_what_was_tracked_and_the_next_run_goes_on(clip, case):
     assert len(clip_data.read_tracks(clip).frames) == N_FRAMES
 
 
+def _file_state():
+    """What Build Skeleton may change: the file's data-blocks by name, the scene's camera and
+    range, and every clip's camera focal length and estimate."""
+    scene = bpy.context.scene
+    blocks = {kind: sorted(b.name for b in getattr(bpy.data, kind))
+              for kind in ("objects", "armatures", "actions", "meshes", "cameras", "materials",
+                           "collections")}
+    clips = {c.name: (c.tracking.camera.focal_length, c.vidmocap.estimated_focal_mm,
+                      c.vidmocap.status) for c in bpy.data.movieclips}
+    return blocks, clips, scene.camera, (scene.frame_start, scene.frame_end,
+                                         scene.render.resolution_x, scene.render.fps)
+
+
+def _wait_for(run, condition):
+    """Step the run as the modal operator's timer does until ``condition(progress)`` or the
+    worker ends; returns the progress seen last."""
+    import time
+    deadline = time.monotonic() + 120.0
+    while run.running and not condition(run.progress) and time.monotonic() < deadline:
+        time.sleep(0.002)
+    return run.progress
+
+
+@pytest.mark.parametrize("stop_in", ["estimating the focal length", "refining over the clip"])
+def test_stopping_build_skeleton_leaves_the_file_as_it_was(clip, case, stop_in):
+    """What Esc does in the modal Build Skeleton: the solve runs in a worker on a copy of the
+    tracks and stops at its next progress report; nothing in the file changed, not even the
+    estimated focal length, and a stopped run cannot be finished."""
+    folder, _camera = case
+    bpy.ops.vidmocap.add_joint_markers()
+    _drag_markers_to_person(clip, folder)
+    assert bpy.ops.vidmocap.track_joints() == {'FINISHED'}
+    clip.vidmocap.estimate_focal = True
+    before = _file_state()
+    run = pipeline.SkeletonBuild(clip)
+    run.start()
+    seen = _wait_for(run, lambda progress: progress[2] == stop_in)
+    run.stop()
+    assert not run.running
+    assert seen[2] == stop_in and 0 <= seen[0] < 100  # stopped inside that step
+    assert run.skeleton is None  # the worker did not get to the end
+    assert _file_state() == before
+    with pytest.raises(vidmocap_addon.core_access.vidmocap_error(), match="stopped"):
+        run.finish(bpy.context)
+    assert _file_state() == before
+
+
+def test_build_skeleton_in_a_worker_keys_the_armature_when_finished(clip, case):
+    """The modal Build Skeleton's whole run: the worker's progress rises to 100 %, the file is
+    untouched until finish(), which keys the armature on every frame and writes the focal
+    length estimate, as the blocking button does."""
+    folder, _camera = case
+    bpy.ops.vidmocap.add_joint_markers()
+    _drag_markers_to_person(clip, folder)
+    assert bpy.ops.vidmocap.track_joints() == {'FINISHED'}
+    clip.vidmocap.estimate_focal = True
+    before = _file_state()
+    run = pipeline.SkeletonBuild(clip)
+    run.start()
+    seen = []
+    while run.running:
+        seen.append(run.progress[0])
+        _wait_for(run, lambda progress, last=seen[-1]: progress[0] != last)
+    assert run.progress == (100, 100, "done") and seen == sorted(seen)
+    assert _file_state() == before
+    arm, skeleton = run.finish(bpy.context)
+    assert arm.name == "VidMocap_walk" and len(skeleton.frames) == N_FRAMES
+    for curve in anim_compat.fcurves(arm.animation_data.action):
+        assert [int(k.co[0]) for k in curve.keyframe_points] == list(range(1, N_FRAMES + 1))
+    assert clip.vidmocap.estimated_focal_mm > 0
+    assert clip.tracking.camera.focal_length == pytest.approx(clip.vidmocap.estimated_focal_mm)
+    blocking = _keyed_joints(arm, range(1, N_FRAMES + 1))
+    assert bpy.ops.vidmocap.build_skeleton() == {'FINISHED'}  # the button without a window
+    assert np.allclose(_keyed_joints(arm, range(1, N_FRAMES + 1)), blocking, atol=1e-9)
+
+
 def test_a_clip_starting_later_in_the_scene_keys_scene_frames(clip, case):
     folder, _camera = case
     clip.frame_start = 5

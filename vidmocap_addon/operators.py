@@ -166,7 +166,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
 
 
 class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
-    """Reconstruct the tracked joints in 3D and create or update the clip's keyed armature and camera"""
+    """Reconstruct the tracked joints in 3D and create or update the clip's keyed armature and camera (Esc stops and leaves the scene as it was)"""
     bl_idname = "vidmocap.build_skeleton"
     bl_label = "Build Skeleton"
     bl_options = {'REGISTER', 'UNDO'}
@@ -187,7 +187,7 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
     def execute(self, context):
         clip = context_clip(context)
         wm = context.window_manager
-        wm.progress_begin(0, 4)
+        wm.progress_begin(0, 100)
         try:
             obj, skeleton = pipeline.build_skeleton(
                 context, clip, progress=lambda done, total, message="": wm.progress_update(done))
@@ -196,6 +196,72 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
             return {'CANCELLED'}
         finally:
             wm.progress_end()
+        self._report_done(clip, skeleton)
+        return {'FINISHED'}
+
+    def invoke(self, context, event):
+        clip = context_clip(context)
+        try:
+            self._run = pipeline.SkeletonBuild(clip)
+        except Exception as err:  # noqa: BLE001
+            report_failure(self, err)
+            return {'CANCELLED'}
+        self._run.start()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._run.stop()
+            self._end(context)
+            self._set_status(context, "Build Skeleton stopped: the scene is as it was")
+            self.report({'WARNING'}, "Build Skeleton stopped: the scene is as it was")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        if self._run.running:
+            done, _total, message = self._run.progress
+            context.window_manager.progress_update(done)
+            text = f"Building skeleton: {message} ({done} %; Esc stops and keeps the scene)"
+            if context.workspace is not None:
+                context.workspace.status_text_set(text)
+            self._set_status(context, text)
+            return {'RUNNING_MODAL'}
+        self._end(context)
+        try:
+            _obj, skeleton = self._run.finish(context)
+        except Exception as err:  # noqa: BLE001
+            report_failure(self, err)
+            self._set_status(context, str(err))
+            return {'CANCELLED'}
+        clip = bpy.data.movieclips.get(self._run.clip_name)
+        self._report_done(clip, skeleton)
+        if context.area is not None:
+            context.area.tag_redraw()
+        return {'FINISHED'}
+
+    def cancel(self, context):  # the file is closed or Blender quits while solving
+        self._run.stop()
+        self._end(context)
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def _set_status(self, context, text):
+        clip = bpy.data.movieclips.get(self._run.clip_name)
+        if clip is not None:
+            clip.vidmocap.status = text
+        if context.area is not None:
+            context.area.tag_redraw()
+
+    def _report_done(self, clip, skeleton):
         text = (f"Keyed {len(skeleton.frames)} frames, focal "
                 f"{clip.tracking.camera.focal_length:.1f} mm")
         source = skeleton.extra.get("focal", {}).get("source", "given")
@@ -206,7 +272,6 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
             text += f", feet pinned on {sum(map(sum, contact['contact']))} planted foot-frames"
         clip.vidmocap.status = text
         self.report({'INFO'}, text)
-        return {'FINISHED'}
 
 
 CLASSES = (VIDMOCAP_OT_add_joint_markers, VIDMOCAP_OT_track_joints, VIDMOCAP_OT_build_skeleton)

@@ -2,6 +2,7 @@
 
 import dataclasses
 import os
+import threading
 
 import bpy
 import numpy as np
@@ -29,27 +30,116 @@ def camera_spec(clip):
     return spec
 
 
-def solve_clip(clip, *, progress=None):
-    """Reconstruct the tracked joints of ``clip`` in 3D: a core Skeleton3D.
+class _Stopped(Exception):
+    """Raised in the worker's progress callback to stop the solve (SkeletonBuild.stop)."""
 
-    With Estimate Focal Length on, the estimate is written to the clip's camera (as Blender's own
-    camera solver does) and to ``clip.vidmocap.estimated_focal_mm``.
+
+class SkeletonBuild:
+    """One Build Skeleton run on ``clip``: read, solve, key, in three parts.
+
+    The constructor reads everything from the clip (main thread); ``solve()`` runs the core's
+    reconstruction and the foot-contact clean-up on that copy and touches no Blender data, so
+    ``start()`` can run it in a worker thread while the modal operator shows ``progress`` and
+    Esc calls ``stop()``; only ``finish(context)`` changes the file (the armature, its action,
+    body and camera; the clip's estimated focal length). A run stopped, or never finished,
+    leaves the file exactly as it was.
     """
-    reconstruct = core_module("reconstruct")
-    tracks = clip_data.read_tracks(clip)
-    if len(tracks.frames) < 2:
-        raise vidmocap_error()(f"clip {clip.name!r}: fewer than two frames have all 16 joint "
-                               "markers (run Track Joints first)")
-    settings = clip.vidmocap
-    skeleton = reconstruct.solve(tracks, camera=camera_spec(clip), height_m=settings.height_m,
-                                 progress=progress)
-    if settings.estimate_focal:
-        cam = clip.tracking.camera
-        # f_mm = f_px * sensor_width_mm / (pixels across the sensor width = the larger side)
-        focal_mm = skeleton.focal_px * cam.sensor_width / max(clip_data.clip_size(clip))
-        settings.estimated_focal_mm = focal_mm
-        cam.focal_length = focal_mm
-    return skeleton
+
+    def __init__(self, clip):
+        tracks = clip_data.read_tracks(clip)
+        if len(tracks.frames) < 2:
+            raise vidmocap_error()(f"clip {clip.name!r}: fewer than two frames have all 16 "
+                                   "joint markers (run Track Joints first)")
+        settings = clip.vidmocap
+        self.clip_name = clip.name
+        self.tracks = tracks
+        self.camera = camera_spec(clip)
+        self.height_m = settings.height_m
+        self.estimate_focal = settings.estimate_focal
+        self.foot_contact = settings.foot_contact
+        self.fps = float(clip.fps or 30.0)
+        self.progress = (0, 100, "starting")  # (done, total, message) of the solve, percent
+        self.skeleton = None
+        self._error = None
+        self._stop = threading.Event()
+        self._thread = None
+
+    def _report(self, done, total, message=""):
+        if self._stop.is_set():
+            raise _Stopped
+        self.progress = (done, total, message)
+
+    def solve(self, *, progress=None):
+        """Reconstruct (and with Foot Contact on, clean the feet) on this thread; sets
+        ``skeleton``. ``progress``: callable(done, total, message) besides ``self.progress``."""
+        reconstruct = core_module("reconstruct")
+
+        def report(done, total, message=""):
+            self._report(done, total, message)
+            if progress is not None:
+                progress(done, total, message)
+        skeleton = reconstruct.solve(self.tracks, camera=self.camera, height_m=self.height_m,
+                                     progress=report)
+        if self.foot_contact:
+            skeleton = clean_feet(skeleton, self.fps)
+        self.skeleton = skeleton
+
+    def start(self):
+        """Run ``solve()`` in a worker thread (daemon: quitting Blender does not wait for it)."""
+        def work():
+            try:
+                self.solve()
+            except _Stopped:
+                pass
+            except Exception as err:  # noqa: BLE001 - handed to finish() on the main thread
+                self._error = err
+        self._thread = threading.Thread(target=work, name="vidmocap-build-skeleton", daemon=True)
+        self._thread.start()
+
+    @property
+    def running(self):
+        return self._thread is not None and self._thread.is_alive()
+
+    def stop(self):
+        """Drop the run: the worker stops at its next progress report (a fraction of a second
+        into the solve's longest step); ``finish`` then refuses. The file is left as it was."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+
+    def finish(self, context):
+        """Key the clip's armature from the solve (main thread): returns (armature object, the
+        Skeleton3D keyed). With Estimate Focal Length on, the estimate is written to the clip's
+        camera (as Blender's own camera solver does) and to ``estimated_focal_mm``. Raises the
+        solve's error, or VidmocapError when the run was stopped or the clip is gone."""
+        if self._thread is not None:
+            self._thread.join()
+        if self._error is not None:
+            raise self._error
+        if self._stop.is_set() or self.skeleton is None:
+            raise vidmocap_error()("Build Skeleton was stopped: nothing was built")
+        clip = bpy.data.movieclips.get(self.clip_name)
+        if clip is None:
+            raise vidmocap_error()(f"clip {self.clip_name!r} was removed while solving")
+        if context.mode not in {'OBJECT', 'POSE'}:
+            raise vidmocap_error()("Leave edit mode first: the armature is built in object mode")
+        skeleton = self.skeleton
+        if self.estimate_focal:
+            cam = clip.tracking.camera
+            # f_mm = f_px * sensor_width_mm / (pixels across the sensor width = the larger side)
+            focal_mm = skeleton.focal_px * cam.sensor_width / max(clip_data.clip_size(clip))
+            clip.vidmocap.estimated_focal_mm = focal_mm
+            cam.focal_length = focal_mm
+        obj = armature.build(context, clip, skeleton, height_m=self.height_m)
+        return obj, skeleton
+
+
+def solve_clip(clip, *, progress=None):
+    """The clip's raw solve (no foot-contact clean-up), writing nothing: a core Skeleton3D."""
+    run = SkeletonBuild(clip)
+    run.foot_contact = False
+    run.solve(progress=progress)
+    return run.skeleton
 
 
 def clean_feet(skeleton, fps):
@@ -73,13 +163,12 @@ def clean_feet(skeleton, fps):
 
 
 def build_skeleton(context, clip, *, progress=None):
-    """Solve and create or update the clip's keyed armature; returns (armature object, the
-    Skeleton3D keyed: after the foot-contact clean-up when the clip's Foot Contact is on)."""
-    skeleton = solve_clip(clip, progress=progress)
-    if clip.vidmocap.foot_contact:
-        skeleton = clean_feet(skeleton, float(clip.fps or 30.0))
-    obj = armature.build(context, clip, skeleton, height_m=clip.vidmocap.height_m)
-    return obj, skeleton
+    """Solve and create or update the clip's keyed armature, all on this thread (SkeletonBuild
+    without a worker); returns (armature object, the Skeleton3D keyed: after the foot-contact
+    clean-up when the clip's Foot Contact is on). progress: callable(done, total, message)."""
+    run = SkeletonBuild(clip)
+    run.solve(progress=progress)
+    return run.finish(context)
 
 
 def load_clip(path, name):
