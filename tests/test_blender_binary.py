@@ -221,3 +221,46 @@ def test_overlay_movie_is_h264_with_debians_opencv(tmp_path):
     assert line is not None, done.stdout + done.stderr
     result = json.loads(line[len("OVERLAY"):])
     assert result == {"fourcc": "avc1", "notes": [], "codec": "h264", "frames": 10}, result
+
+
+# Xvfb and the GUI Blender started inside the chroot; Blender quits itself when the script is done
+GUI_RUNNER = """
+import os, random, subprocess, sys, time
+display = ":%d" % random.randint(300, 399)
+xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1280x720x24"],
+                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+time.sleep(2)
+try:
+    done = subprocess.run(["blender", "--factory-startup", "--enable-event-simulate", "--python",
+                           sys.argv[1], "--"] + sys.argv[2:], env=dict(os.environ, DISPLAY=display),
+                          capture_output=True, text=True, timeout=500)
+    print(done.stdout[-3000:], done.stderr[-3000:])
+finally:
+    xvfb.kill()
+"""
+
+
+def test_modal_build_skeleton_in_the_gui_stops_on_esc_and_finishes(case, tmp_path):
+    """The real button in Blender 4.3's GUI: Build Skeleton runs modal (the solve in a worker,
+    the status line showing its progress), Esc leaves the file exactly as it was (no armature,
+    action, body or camera; the clip camera's focal length and estimate unchanged), and a second
+    press keys the armature on every frame."""
+    folder, _focal = case
+    out = tmp_path / "gui.json"
+    done = subprocess.run([str(TOOL), "python", "-c", GUI_RUNNER,
+                           str(REPO / "tests" / "blender_gui_build_skeleton.py"), str(REPO),
+                           str(folder / "walk"), str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert out.exists(), done.stdout + done.stderr
+    result = json.loads(out.read_text())
+    assert "error" not in result, result["error"]
+    assert result["track"] == ["FINISHED"]
+    assert result["invoke_1"] == result["invoke_2"] == ["RUNNING_MODAL"]
+    assert any(status.startswith("Building skeleton:") for _t, status in result["events"])
+    assert result["stop_status"] == "Build Skeleton stopped: the scene is as it was"
+    assert result["after_stop"] == result["before"]
+    assert "VidMocap_walk" not in result["before"]["blocks"]["objects"]
+    assert result["finish_status"].startswith(f"Keyed {N_FRAMES} frames")
+    assert result["keyed_frames"] == list(range(1, N_FRAMES + 1))
+    blocks = result["after_finish"]["blocks"]
+    assert "VidMocap_walk" in blocks["objects"] and blocks["actions"] == ["walk"]
