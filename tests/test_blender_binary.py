@@ -146,6 +146,9 @@ def test_installed_extension_converts_a_clip_headless(installed, case, tmp_path)
                          "--sheet", str(tmp_path / "sheet.png"), "--focal-px", str(focal))
     assert code == 0, text
     assert "1 converted, 0 failed" in text
+    # none of Blender's chatter about our temporary files or its offscreen GPU context
+    assert not [line for line in text.splitlines()
+                if any(w in line for w in ("EGL", "Saved", ".tmp-", "vidmocap-preview-"))], text
     assert out.exists() and (tmp_path / "walk.bvh").exists() and (tmp_path / "sheet.png").exists()
     result = read_back(out)
     assert result["version"][:2] == [4, 3]
@@ -167,7 +170,21 @@ def test_installed_command_exits_nonzero_when_a_clip_fails(installed, case, tmp_
                          str(tmp_path / "out"), "--focal-px", str(focal))
     assert code == 1, text
     assert "1 converted, 1 failed" in text
+    assert f"{clips / 'broken' / 'clip.mp4'}: Blender cannot read its frames" in text
     assert sorted(os.listdir(tmp_path / "out")) == ["walk.blend"]
+
+
+def test_installed_command_one_undecodable_clip_exits_2_with_one_line(installed, case, tmp_path):
+    folder, _focal = case
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a movie")
+    code, text = blender("-b", "-c", "vidmocap", "run", str(bad), "--markers",
+                         str(folder / "walk" / "markers.json"), "--out", str(tmp_path / "x.blend"))
+    assert code == 2, text
+    ours = [line for line in text.splitlines() if line.startswith("vidmocap")]
+    assert ours == [f"vidmocap: {bad}: Blender cannot read its frames (not a movie or image "
+                    "sequence it can decode)"], text
+    assert "image_size" not in text and sorted(os.listdir(tmp_path)) == ["bad.mp4"]
 
 
 def test_installed_command_retargets_and_exports_fbx(installed, case, tmp_path):
