@@ -93,6 +93,8 @@ def step():
         return 0.05
     if state["phase"] == "stop":
         if status.startswith("Building skeleton"):
+            with override():
+                result["poll_while_running"] = bpy.ops.vidmocap.build_skeleton.poll()
             window, _area = window_area()
             window.event_simulate(type='ESC', value='PRESS')
             state["phase"] = "stopped"
@@ -114,6 +116,8 @@ def step():
                                              for k in c.keyframe_points})
             result["after_finish"] = file_state()
             result["finish_status"] = status
+            with override():
+                result["poll_after"] = bpy.ops.vidmocap.build_skeleton.poll()
             save()
             bpy.ops.wm.quit_blender()
             return None

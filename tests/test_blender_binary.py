@@ -274,6 +274,7 @@ def test_modal_build_skeleton_in_the_gui_stops_on_esc_and_finishes(case, tmp_pat
     assert result["track"] == ["FINISHED"]
     assert result["invoke_1"] == result["invoke_2"] == ["RUNNING_MODAL"]
     assert any(status.startswith("Building skeleton:") for _t, status in result["events"])
+    assert result["poll_while_running"] is False and result["poll_after"] is True  # one at a time
     assert result["stop_status"] == "Build Skeleton stopped: the scene is as it was"
     assert result["after_stop"] == result["before"]
     assert "VidMocap_walk" not in result["before"]["blocks"]["objects"]

@@ -13,6 +13,7 @@ from . import clip_data, pipeline, tracking
 from .core_access import report_failure, skeleton_model
 
 _STEP_SECONDS = 0.08  # tracking time per modal step, so the UI stays responsive
+_building = set()  # names of the clips whose modal Build Skeleton is solving
 
 
 def context_clip(context):
@@ -182,6 +183,9 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
         if context.mode not in {'OBJECT', 'POSE'}:
             cls.poll_message_set("Leave edit mode first")
             return False
+        if clip.name in _building:
+            cls.poll_message_set("Build Skeleton is running on this clip (Esc stops it)")
+            return False
         return True
 
     def execute(self, context):
@@ -207,6 +211,7 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
             report_failure(self, err)
             return {'CANCELLED'}
         self._run.start()
+        _building.add(self._run.clip_name)
         wm = context.window_manager
         wm.progress_begin(0, 100)
         self._timer = wm.event_timer_add(0.1, window=context.window)
@@ -248,6 +253,7 @@ class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
         self._end(context)
 
     def _end(self, context):
+        _building.discard(self._run.clip_name)
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
