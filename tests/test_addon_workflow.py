@@ -68,6 +68,21 @@ def test_buttons_say_why_they_are_greyed_out(addon):
     assert not bpy.ops.vidmocap.build_skeleton.poll()
 
 
+def test_buttons_are_greyed_out_on_a_clip_blender_cannot_decode(addon, tmp_path):
+    """Blender opens any file as a clip (an undecodable one as 256 x 256 with no frames): the
+    buttons say it cannot read the frames instead of laying markers on an empty clip."""
+    pipeline.reset_file()
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(bytes(range(256)) * 40)
+    clip = bpy.data.movieclips.load(str(bad))
+    assert tuple(clip.size) == (256, 256) and clip.frame_duration == 0
+    bpy.context.scene.active_clip = clip
+    assert not bpy.ops.vidmocap.add_joint_markers.poll()
+    with pytest.raises(vidmocap_addon.core_access.vidmocap_error(), match="cannot read"):
+        tracking.ClipTracking(clip)
+    pipeline.reset_file()
+
+
 def test_add_joint_markers_lays_out_a_stick_figure(clip):
     assert bpy.ops.vidmocap.add_joint_markers.poll()
     assert not bpy.ops.vidmocap.track_joints.poll()  # no joint tracks yet

@@ -29,7 +29,8 @@ def _poll_clip(cls, context):
     if clip is None:
         cls.poll_message_set("Open a clip in the Clip Editor first")
         return None
-    if clip.size[0] <= 0 or clip.size[1] <= 0:
+    # a file Blender cannot decode opens as a 256 x 256 clip of no frames
+    if clip.frame_duration < 1 or clip.size[0] <= 0 or clip.size[1] <= 0:
         cls.poll_message_set("Blender cannot read this clip's frames")
         return None
     return clip

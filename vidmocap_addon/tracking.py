@@ -51,7 +51,7 @@ class ClipTracking:
         formats = core_module("formats")
         self.clip = clip
         size = clip_data.clip_size(clip)
-        if size[0] <= 0 or size[1] <= 0:
+        if clip.frame_duration < 1 or size[0] <= 0 or size[1] <= 0:
             raise vidmocap_error()(f"clip {clip.name!r}: Blender cannot read its frames")
         source = video.open_video(clip_data.video_path(clip))
         if tuple(source.size) != size:
