@@ -402,9 +402,10 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     progress: callable(done, total, message), done in percent of the solve (total 100),
     called often (every candidate of the focal search, every evaluation of the refinement);
     an exception it raises stops the solve and propagates (how a caller interrupts it).
-    Returns Skeleton3D with xyz (F, 16, 3) camera space metres and extra {"world", "bone_lengths", "focal"}. Raises VidmocapError for
-    degenerate input (NaNs, < 2 frames, a collinear or zero-size key triangle, joints behind
-    the camera).
+    Returns Skeleton3D with xyz (F, 16, 3) camera space metres and extra {"world",
+    "bone_lengths", "focal"}. Raises VidmocapError for degenerate input (NaNs, < 2 frames, a
+    collinear or zero-size key triangle, joints behind the camera, a height outside
+    core.skeleton.HEIGHT_RANGE_M).
     """
     from .focal_estimate import estimate_focal
     from .refine import refine_clip

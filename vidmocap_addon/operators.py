@@ -168,7 +168,7 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
 
 
 class VIDMOCAP_OT_build_skeleton(bpy.types.Operator):
-    """Reconstruct the tracked joints in 3D and create or update the clip's keyed armature and camera (Esc stops and leaves the scene as it was)"""
+    """Reconstruct the tracked joints in 3D and create or update the clip's keyed armature and camera; Esc stops and leaves the scene as it was"""
     bl_idname = "vidmocap.build_skeleton"
     bl_label = "Build Skeleton"
     bl_options = {'REGISTER', 'UNDO'}
