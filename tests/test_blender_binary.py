@@ -146,6 +146,9 @@ def test_installed_extension_converts_a_clip_headless(installed, case, tmp_path)
                          "--sheet", str(tmp_path / "sheet.png"), "--focal-px", str(focal))
     assert code == 0, text
     assert "1 converted, 0 failed" in text
+    # none of Blender's chatter about our temporary files or its offscreen GPU context
+    assert not [line for line in text.splitlines()
+                if any(w in line for w in ("EGL", "Saved", ".tmp-", "vidmocap-preview-"))], text
     assert out.exists() and (tmp_path / "walk.bvh").exists() and (tmp_path / "sheet.png").exists()
     result = read_back(out)
     assert result["version"][:2] == [4, 3]
@@ -167,7 +170,21 @@ def test_installed_command_exits_nonzero_when_a_clip_fails(installed, case, tmp_
                          str(tmp_path / "out"), "--focal-px", str(focal))
     assert code == 1, text
     assert "1 converted, 1 failed" in text
+    assert f"{clips / 'broken' / 'clip.mp4'}: Blender cannot read its frames" in text
     assert sorted(os.listdir(tmp_path / "out")) == ["walk.blend"]
+
+
+def test_installed_command_one_undecodable_clip_exits_2_with_one_line(installed, case, tmp_path):
+    folder, _focal = case
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a movie")
+    code, text = blender("-b", "-c", "vidmocap", "run", str(bad), "--markers",
+                         str(folder / "walk" / "markers.json"), "--out", str(tmp_path / "x.blend"))
+    assert code == 2, text
+    ours = [line for line in text.splitlines() if line.startswith("vidmocap")]
+    assert ours == [f"vidmocap: {bad}: Blender cannot read its frames (not a movie or image "
+                    "sequence it can decode)"], text
+    assert "image_size" not in text and sorted(os.listdir(tmp_path)) == ["bad.mp4"]
 
 
 def test_installed_command_retargets_and_exports_fbx(installed, case, tmp_path):
@@ -192,3 +209,76 @@ def test_installed_command_retargets_and_exports_fbx(installed, case, tmp_path):
                          str(tmp_path / "bad.blend"), "--retarget", f"{rig}:Nope")
     assert code == 2 and "no object 'Nope'" in text, text
     assert not (tmp_path / "bad.blend").exists()
+
+
+OVERLAY_H264 = """
+import json, sys
+sys.path.insert(0, {repo!r})
+import cv2
+from core.overlay import fourcc_text, write_overlay_video
+from core.synthetic import render_case
+case = render_case({folder!r}, n_frames=10, image_size=(320, 180), seed=11)
+notes = []
+fourcc = write_overlay_video(case.clip_path, case.truth_tracks(), {out!r}, note=notes.append)
+capture = cv2.VideoCapture({out!r})
+print("OVERLAY" + json.dumps({{"fourcc": fourcc, "notes": notes,
+                              "codec": fourcc_text(capture.get(cv2.CAP_PROP_FOURCC)),
+                              "frames": int(capture.get(cv2.CAP_PROP_FRAME_COUNT))}}))
+"""
+
+
+def test_overlay_movie_is_h264_with_debians_opencv(tmp_path):
+    """Debian's OpenCV links an FFmpeg with an H.264 encoder (the pip wheels' has none): there
+    overlay.mp4 is H.264, with no fallback note."""
+    script = OVERLAY_H264.format(repo=str(REPO), folder=str(tmp_path / "case"),
+                                 out=str(tmp_path / "overlay.mp4"))
+    done = subprocess.run([str(TOOL), "python", "-c", script], cwd=REPO, capture_output=True,
+                          text=True, timeout=600)
+    line = next((ln for ln in done.stdout.splitlines() if ln.startswith("OVERLAY")), None)
+    assert line is not None, done.stdout + done.stderr
+    result = json.loads(line[len("OVERLAY"):])
+    assert result == {"fourcc": "avc1", "notes": [], "codec": "h264", "frames": 10}, result
+
+
+# Xvfb and the GUI Blender started inside the chroot; Blender quits itself when the script is done
+GUI_RUNNER = """
+import os, random, subprocess, sys, time
+display = ":%d" % random.randint(300, 399)
+xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1280x720x24"],
+                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+time.sleep(2)
+try:
+    done = subprocess.run(["blender", "--factory-startup", "--enable-event-simulate", "--python",
+                           sys.argv[1], "--"] + sys.argv[2:], env=dict(os.environ, DISPLAY=display),
+                          capture_output=True, text=True, timeout=500)
+    print(done.stdout[-3000:], done.stderr[-3000:])
+finally:
+    xvfb.kill()
+"""
+
+
+def test_modal_build_skeleton_in_the_gui_stops_on_esc_and_finishes(case, tmp_path):
+    """The real button in Blender 4.3's GUI: Build Skeleton runs modal (the solve in a worker,
+    the status line showing its progress), Esc leaves the file exactly as it was (no armature,
+    action, body or camera; the clip camera's focal length and estimate unchanged), and a second
+    press keys the armature on every frame."""
+    folder, _focal = case
+    out = tmp_path / "gui.json"
+    done = subprocess.run([str(TOOL), "python", "-c", GUI_RUNNER,
+                           str(REPO / "tests" / "blender_gui_build_skeleton.py"), str(REPO),
+                           str(folder / "walk"), str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert out.exists(), done.stdout + done.stderr
+    result = json.loads(out.read_text())
+    assert "error" not in result, result["error"]
+    assert result["track"] == ["FINISHED"]
+    assert result["invoke_1"] == result["invoke_2"] == ["RUNNING_MODAL"]
+    assert any(status.startswith("Building skeleton:") for _t, status in result["events"])
+    assert result["poll_while_running"] is False and result["poll_after"] is True  # one at a time
+    assert result["stop_status"] == "Build Skeleton stopped: the scene is as it was"
+    assert result["after_stop"] == result["before"]
+    assert "VidMocap_walk" not in result["before"]["blocks"]["objects"]
+    assert result["finish_status"].startswith(f"Keyed {N_FRAMES} frames")
+    assert result["keyed_frames"] == list(range(1, N_FRAMES + 1))
+    blocks = result["after_finish"]["blocks"]
+    assert "VidMocap_walk" in blocks["objects"] and blocks["actions"] == ["walk"]
