@@ -5,6 +5,8 @@
           [--bvh out.bvh]
     run CLIP --markers M.json --out-dir D      track + solve
     demo --out-dir D                           the main job on the built-in sample clip
+    batch FOLDER --out-dir D [--workers N | --scheduler tcp://HOST:8786] ...
+                                               every clip of a folder (core/cli_batch.py)
 
 Bad input exits 2 with one line on stderr naming the problem, and writes no output file.
 """
@@ -68,6 +70,8 @@ def build_parser():
     cli_solve.add_parsers(sub)
     from . import cli_demo
     cli_demo.add_parsers(sub)
+    from . import cli_batch
+    cli_batch.add_parsers(sub)
     return parser
 
 
@@ -75,11 +79,11 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.handler(args)
+        code = args.handler(args)
     except VidmocapError as err:
         print(f"vidmocap: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("vidmocap: interrupted; no output written", file=sys.stderr)
         return 130
-    return 0
+    return code or 0
