@@ -16,7 +16,8 @@ and no manifest that vouches for a missing one, so running it again redoes exact
 Blender outputs (--blend, --fbx, --retarget; --bvh then comes from Blender too, so it matches
 the .blend: feet pinned, or the rig's motion) run in a fresh Blender process per clip:
 ``python scripts/vidmocap_batch.py -- run ...`` when the worker has the ``bpy`` module, or
-``BLENDER -b --python scripts/vidmocap_batch.py -- run ...`` for a binary named by ``blender``.
+``BLENDER -b --python scripts/vidmocap_batch.py -- run ...`` for a binary named by ``blender``,
+given the clip's tracks (``--tracks``) so that Blender does not track it again.
 The core stays free of bpy, and a crash inside Blender fails that clip instead of the worker.
 Without Blender outputs, --bvh is written by the core (core.bvh) from the solve.
 """
@@ -224,9 +225,12 @@ def _blender_reason(proc):
 
 def _blender_outputs(command, job, stage):
     """Run the headless conversion of the job's clip into ``stage`` (NAME.blend, and NAME.bvh /
-    NAME.fbx when asked). Raises VidmocapError with Blender's one-line reason."""
+    NAME.fbx when asked), from the tracks already in ``stage`` (the clip is not tracked twice;
+    Blender solves again, with its foot-contact clean-up). Raises VidmocapError with Blender's
+    one-line reason."""
     name = job["name"]
     argv = ["run", job["clip"], "--markers", job["markers"],
+            "--tracks", os.path.join(stage, f"{name}.tracks.json"),
             "--out", os.path.join(stage, f"{name}.blend")]
     for option, ending in (("bvh", ".bvh"), ("fbx", ".fbx")):
         if job[option]:

@@ -1,7 +1,7 @@
 """The headless command: ``blender -b -c vidmocap run ...`` (and ``scripts/vidmocap_batch.py``).
 
     run CLIP --markers M.json --out result.blend [--bvh out.bvh] [--fbx out.fbx]
-        [--sheet sheet.png] [--keyframes K.json]
+        [--sheet sheet.png] [--keyframes K.json] [--tracks tracks.json]
     run FOLDER --out-dir D [--bvh] [--fbx] [--sheet]
                                         every clip in FOLDER with a markers file beside it:
                                         CASE/clip.* (or CASE/frames/) + CASE/markers.json, or
@@ -66,6 +66,8 @@ def build_parser():
     p.add_argument("--no-foot-contact", dest="foot_contact", action="store_false",
                    help="keep the raw solve: do not pin planted feet (skeleton and rig)")
     p.add_argument("--keyframes", help="corrections on later frames (one clip)")
+    p.add_argument("--tracks", help="use this tracks.json of the clip (python -m core track) "
+                                    "instead of tracking it (one clip)")
     p.add_argument("--focal-mm", type=float, help="focal length, mm (with --sensor-mm)")
     p.add_argument("--sensor-mm", type=float, help="sensor width, mm")
     p.add_argument("--focal-px", type=float, help="focal length, pixels")
@@ -125,11 +127,12 @@ def _jobs(args):
         if name in ("clip", "frames"):  # a benchmark-style case folder: name it after the folder
             name = os.path.basename(os.path.dirname(os.path.abspath(args.clip))) or name
         return [dict(name=name, clip=args.clip, markers=args.markers, blend=args.out,
-                     keyframes=args.keyframes, **given)]
+                     keyframes=args.keyframes, tracks=args.tracks, **given)]
     if not os.path.isdir(args.clip):
         raise _UsageError(f"{args.clip}: give --markers M.json for one clip, or a folder of clips")
-    if not args.out_dir or args.out or args.keyframes:
-        raise _UsageError("the folder form takes --out-dir D (and no --out or --keyframes)")
+    if not args.out_dir or args.out or args.keyframes or args.tracks:
+        raise _UsageError("the folder form takes --out-dir D (and no --out, --keyframes or "
+                          "--tracks)")
     for option, file, _ending in SIDE_OUTPUTS:
         if given[option]:
             raise _UsageError(f"--{option} takes no file name in the folder form (it writes "
@@ -137,7 +140,7 @@ def _jobs(args):
     cases = find_cases(args.clip)
     if not cases:
         raise _UsageError(f"{args.clip}: no clips with a markers file beside them")
-    return [dict(name=name, clip=clip, markers=markers, keyframes=None,
+    return [dict(name=name, clip=clip, markers=markers, keyframes=None, tracks=None,
                  blend=os.path.join(args.out_dir, f"{name}.blend"),
                  **{option: (os.path.join(args.out_dir, name + file)
                              if given[option] is not None else None)
@@ -187,7 +190,8 @@ def main(argv, *, stream=None):
             summary = pipeline.convert(
                 bpy.context, job["clip"], job["markers"], job["blend"], name=name,
                 bvh_path=job["bvh"], fbx_path=job["fbx"], sheet_path=job["sheet"],
-                keyframes_path=job["keyframes"], height_m=args.height, focal_mm=args.focal_mm,
+                keyframes_path=job["keyframes"], tracks_path=job["tracks"],
+                height_m=args.height, focal_mm=args.focal_mm,
                 sensor_mm=args.sensor_mm, focal_px=args.focal_px,
                 foot_contact=args.foot_contact, rig=rig, in_place=args.in_place,
                 progress=progress_type(f"track {name}"))

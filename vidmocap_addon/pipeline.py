@@ -142,13 +142,14 @@ def _check_export_path(path, suffix):
 
 
 def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=None,
-            sheet_path=None, fbx_path=None, keyframes_path=None, height_m=None, focal_mm=None,
-            sensor_mm=None, focal_px=None, foot_contact=True, rig=None, in_place=False,
-            progress=None):
+            sheet_path=None, fbx_path=None, keyframes_path=None, tracks_path=None, height_m=None,
+            focal_mm=None, sensor_mm=None, focal_px=None, foot_contact=True, rig=None,
+            in_place=False, progress=None):
     """One clip + its frame-one markers -> a .blend with the keyed armature; optionally a sheet
     PNG of clip frames beside renders from a second camera (preview_render), the motion
     retargeted onto a rig from another .blend, and BVH / FBX files.
 
+    tracks_path: a tracks.json of this clip (core tracker) to use instead of tracking it;
     foot_contact: pin planted feet (the VidMocap skeleton's, and the rig's when retargeting);
     rig: (FILE.blend, ARMATURE) to append and retarget onto (retarget.retarget_scene;
     in_place drops its root's horizontal travel); bvh_path / fbx_path: the retargeted rig when
@@ -168,6 +169,7 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
             _check_export_path(path, suffix)
     markers = formats.read_markers(markers_path)
     keyframes = formats.read_keyframes(keyframes_path) if keyframes_path else {}
+    tracks = formats.read_tracks(tracks_path) if tracks_path else None
     reset_file()
     name = name or os.path.splitext(os.path.basename(os.path.normpath(clip_path)))[0]
     clip = load_clip(clip_path, name)
@@ -190,7 +192,13 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     clip_data.place_markers(clip, markers.frame - clip.frame_offset, markers.xy)
     for frame, points in keyframes.items():
         _place_keyframe(clip, frame - clip.frame_offset, points)
-    _frames, disabled = tracking.track_through(clip, progress=progress)
+    if tracks is None:
+        _frames, disabled = tracking.track_through(clip, progress=progress)
+    elif tuple(tracks.image_size) != tuple(size):
+        raise vidmocap_error()(f"{tracks_path}: tracks of a {tracks.image_size[0]}x"
+                               f"{tracks.image_size[1]} clip, the clip is {size[0]}x{size[1]}")
+    else:
+        disabled = tracking.apply_tracks(clip, tracks)
     obj, skeleton = build_skeleton(context, clip)
     written = []  # (temporary path, final path)
 

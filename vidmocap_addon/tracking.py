@@ -105,6 +105,17 @@ class ClipTracking:
         return len(tracks.frames), disabled
 
 
+def apply_tracks(clip, tracks):
+    """Write core Tracks of this clip (a tracks.json of the core tracker, e.g. a batch's) as its
+    tracked markers and run state, as a finished Track Joints run would; returns the number of
+    joint-frames written disabled."""
+    keyed = clip_data.keyed_points(clip)
+    disabled = clip_data.write_tracks(clip, tracks)
+    clip_data.enable_keyed(clip)
+    clip_data.merge_state(clip, tracks, keyed)
+    return disabled
+
+
 def track_through(clip, *, progress=None, options=None):
     """Run Track Joints to the end without a UI; returns (frames written, disabled joint-frames)."""
     run = ClipTracking(clip, options=options)
