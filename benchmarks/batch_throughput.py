@@ -7,8 +7,9 @@ Renders ``--clips`` clips (core.synthetic: walk, run and wave in turn, each its 
 camera), converts them with ``python -m core batch`` serially and with ``--workers N`` (fresh
 output folders, the same options), checks that both wrote the same bytes, and prints:
 - wall time of each run, and the speed-up serial / cluster;
-- the scheduler overhead per clip: (cluster wall time - cluster start-up) * N / clips minus the
-  mean per-clip task time, i.e. the time per clip that was not spent inside a task;
+- the scheduler overhead per clip: on each worker, the idle gap between the end of one clip's
+  task and the start of its next (core.batch results' "started" / "ended"), averaged over the
+  clips; and, for scale, the cluster's start-up and shut-down;
 - the machine's load average before and after (shared machines skew every number).
 """
 
@@ -89,14 +90,19 @@ def main():
     serial_s, serial = run_batch(clips, os.path.join(args.work, "serial"), [])
     cluster_s, cluster = run_batch(clips, os.path.join(args.work, "cluster"),
                                    ["--workers", str(args.workers)])
-    start_s, start_process_s = cluster_start_s(args.workers)
+    start_s, _process_s = cluster_start_s(args.workers)
     load_after = _load()
     same = all(open(os.path.join(args.work, "serial", f), "rb").read()
                == open(os.path.join(args.work, "cluster", f), "rb").read()
                for r in serial["clips"] for f in r["files"])
     task_s = [r["seconds"] for r in cluster["clips"]]
     busy_s = cluster["seconds"] - start_s
-    overhead = busy_s * args.workers / args.clips - sum(task_s) / len(task_s)
+    gaps = []
+    for worker in {r["worker"] for r in cluster["clips"]}:
+        runs = sorted((r["started"], r["ended"]) for r in cluster["clips"]
+                      if r["worker"] == worker)
+        gaps += [b[0] - a[1] for a, b in zip(runs, runs[1:])]
+    overhead = sum(gaps) / len(gaps) if gaps else float("nan")
     print(f"{args.clips} clips of {args.frames} frames at {w}x{h}")
     print(f"serial:             {serial_s:6.1f} s wall ({serial['seconds']:.1f} s in the batch, "
           f"{sum(r['seconds'] for r in serial['clips']) / args.clips:.2f} s per clip)")
@@ -106,7 +112,8 @@ def main():
           f"{serial['seconds'] / busy_s:.2f} (without the cluster's start-up)")
     print(f"per-clip task time on the cluster: mean {sum(task_s) / len(task_s):.2f} s "
           f"(serial {sum(r['seconds'] for r in serial['clips']) / args.clips:.2f} s)")
-    print(f"scheduler overhead: {overhead:.3f} s per clip")
+    print(f"scheduler overhead: {overhead:.3f} s per clip (mean gap between a worker's "
+          f"clips, {len(gaps)} gaps, max {max(gaps, default=float('nan')):.3f} s)")
     print(f"outputs identical:  {same}")
     print(f"load average before {load_before[0]:.2f} {load_before[1]:.2f}, after "
           f"{load_after[0]:.2f} {load_after[1]:.2f} (1 and 5 min)")

@@ -287,7 +287,8 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
     binary for the Blender outputs (else the bpy module).
 
     Returns {"clip": name, "status": "converted" | "failed", "frames": tracked frames or None,
-    "seconds": wall time, "reason": one line or None, "worker": "host:pid", "files": [names]}.
+    "seconds": wall time, "reason": one line or None, "worker": "host:pid", "files": [names]},
+    and when converted "started" / "ended": the task's UNIX times, s.
     A clip's own problem (bad markers, unreadable video, a worker without Blender) is a
     "failed" result, not an exception: retrying it elsewhere would fail the same way. Any other
     exception propagates, for the engine to retry.
@@ -297,6 +298,7 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
                focal_mm=focal_mm, sensor_mm=sensor_mm, focal_px=focal_px, height_m=height_m,
                blender=blender)
     start = time.monotonic()
+    started = time.time()
     stage = None
     try:
         command = blender_command(blender) if needs_blender(job) else None
@@ -334,4 +336,5 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
             shutil.rmtree(stage, ignore_errors=True)
     return {"clip": name, "status": "converted", "frames": int(len(tracks.frames)),
             "seconds": round(time.monotonic() - start, 3), "reason": None,
-            "worker": worker_name(), "files": files}
+            "worker": worker_name(), "files": files, "started": round(started, 3),
+            "ended": round(time.time(), 3)}
