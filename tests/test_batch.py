@@ -286,3 +286,14 @@ def test_core_imports_dask_only_inside_the_batch_command():
     assert out.stdout.strip() == "[]"
     from scripts.build_extension import PACKAGES
     assert not any(p.lower().startswith(("dask", "distributed")) for p in PACKAGES)
+
+
+def test_unreachable_scheduler_exits_2(clips, tmp_path, capsys, monkeypatch):
+    import core.batch_engine
+    monkeypatch.setattr(core.batch_engine, "CONNECT_TIMEOUT_S", 2)
+    out = tmp_path / "out"
+    assert main(["batch", clips, "--out-dir", str(out), "--scheduler", "tcp://127.0.0.1:9"]
+                + OPTIONS) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler tcp://127.0.0.1:9: cannot start or reach the cluster" in err
+    assert os.listdir(out) == []
