@@ -105,6 +105,15 @@ def manifest_path(job):
     return os.path.join(job["out_dir"], f"{job['name']}.manifest.json")
 
 
+def manifest_frames(job):
+    """Frames tracked, from the job's manifest (None without one)."""
+    try:
+        with open(manifest_path(job), encoding="utf-8") as f:
+            return int(json.load(f)["frames"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def _file_stats(path):
     """[[name, size in bytes, mtime in ns]] of a file, or of every file in a folder."""
     if os.path.isdir(path):
@@ -179,6 +188,14 @@ def remove_partials(out_dir, names=None):
         shutil.rmtree(path, ignore_errors=True)
         removed += 1
     return removed
+
+
+def _file_mode():
+    """The mode a new file gets under this process's umask (core.atomic's temporary files are
+    private to their owner until renamed)."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
 
 
 def worker_name():
@@ -322,7 +339,9 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
         # the old manifest goes first: until the new one is written, the clip counts as not done
         if os.path.exists(manifest_path(job)):
             os.unlink(manifest_path(job))
+        mode = _file_mode()
         for f in files:
+            os.chmod(os.path.join(stage, f), mode)  # readable by whoever reads the shared folder
             os.replace(os.path.join(stage, f), os.path.join(job["out_dir"], f))
         write_json(manifest_path(job), {"inputs": key, "outputs": sizes,
                                         "frames": int(len(tracks.frames))}, indent=1)

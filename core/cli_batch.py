@@ -90,7 +90,7 @@ def summary_lines(results):
 
 def batch_command(args):
     from .atomic import write_json
-    from .batch import plan_jobs, remove_partials, up_to_date
+    from .batch import manifest_frames, plan_jobs, remove_partials, up_to_date
     from .batch_engine import open_engine, run_batch
     from .progress import StderrProgress
 
@@ -128,8 +128,8 @@ def batch_command(args):
     remove_partials(args.out_dir, names)  # from workers that died mid-clip
     by_name = {r["clip"]: r for r in results}
     table = [by_name.get(job["name"]) or {"clip": job["name"], "status": "up to date",
-                                          "frames": None, "seconds": None, "reason": None,
-                                          "worker": None, "files": []}
+                                          "frames": manifest_frames(job), "seconds": None,
+                                          "reason": None, "worker": None, "files": []}
              for job in jobs]
     failed = sum(r["status"] == "failed" for r in table)
     converted = sum(r["status"] == "converted" for r in table)

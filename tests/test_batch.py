@@ -75,14 +75,17 @@ def test_serial_run_writes_every_output(serial):
     assert sorted(_outputs(serial)) == sorted(f"{n}{end}" for n in names
                                               for end in (".bvh", ".skeleton.json", ".tracks.json"))
     _no_leftovers(serial)
+    umask = os.umask(0o022)
+    os.umask(umask)
+    assert all(os.stat(os.path.join(serial, f)).st_mode & 0o777 == 0o666 & ~umask
+               for f in _outputs(serial))  # the umask's mode, not a temporary file's 0600
 
 
 def test_cluster_matches_serial_byte_for_byte(clips, serial, client, tmp_path, capsys):
     out = str(tmp_path / "cluster")
     address = client.scheduler.address
     assert main(["batch", clips, "--out-dir", out, "--scheduler", address] + OPTIONS) == 0
-    assert _outputs(out) == {f: b for f, b in _outputs(serial).items()
-                             if f.split(".")[0] in {job["name"] for job in jobs}}
+    assert _outputs(out) == _outputs(serial)
     report = _report(out)
     assert report["converted"] == N_CLIPS and report["engine"] == f"scheduler {address}"
     assert len({r["worker"] for r in report["clips"]}) == 2  # both processes took clips
@@ -122,11 +125,12 @@ def test_rerun_after_a_deleted_output_redoes_only_that_clip(clips, serial, tmp_p
     shutil.copytree(serial, out)  # copy2: the times stay, so the copies count as up to date
     os.unlink(os.path.join(out, "clip_02.bvh"))
     assert main(["batch", clips, "--out-dir", out] + OPTIONS) == 0
-    status = {r["clip"]: r["status"] for r in _report(out)["clips"]}
+    rows = _report(out)["clips"]
+    assert all(r["frames"] == 12 for r in rows)  # the skipped ones' from their manifests
+    status = {r["clip"]: r["status"] for r in rows}
     assert status.pop("clip_02") == "converted"
     assert set(status.values()) == {"up to date"}
-    assert _outputs(out) == {f: b for f, b in _outputs(serial).items()
-                             if f.split(".")[0] in {job["name"] for job in jobs}}
+    assert _outputs(out) == _outputs(serial)
     assert "5 of 6 clips up to date" in capsys.readouterr().out
 
 
