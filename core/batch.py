@@ -234,9 +234,9 @@ def _blender_reason(proc):
     for line in lines:
         if line.startswith("FAILED"):
             return "Blender: " + line.split(")", 1)[-1].strip()
-    for line in lines:
-        if line.startswith("vidmocap:") and "error" in line:
-            return "Blender: " + line[len("vidmocap:"):].strip()
+    said = [line for line in lines if line.startswith("vidmocap:")]
+    if proc.returncode == 2 and said:  # a usage error: the command's one line
+        return "Blender: " + said[-1][len("vidmocap:"):].strip()
     return f"Blender exited with code {proc.returncode}" + (f": {lines[-1]}" if lines else "")
 
 
