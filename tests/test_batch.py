@@ -301,3 +301,13 @@ def test_unreachable_scheduler_exits_2(clips, tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "--scheduler tcp://127.0.0.1:9: cannot start or reach the cluster" in err
     assert os.listdir(out) == []
+
+
+def test_worker_without_bpy_fails_the_blender_outputs(clips, tmp_path, monkeypatch):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(batch.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "bpy" else real(name, *a))
+    out = str(tmp_path / "out")
+    assert main(["batch", clips, "--out-dir", out, "--fbx"] + OPTIONS) == 1
+    reasons = {r["reason"] for r in _report(out)["clips"]}
+    assert len(reasons) == 1 and "need the bpy module or --blender BINARY" in reasons.pop()
