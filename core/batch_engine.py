@@ -41,9 +41,13 @@ def open_engine(*, workers=None, scheduler=None):
         if scheduler:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
         else:
+            # the scheduler's HTTP routes on a free port (8787 may be another cluster's); the
+            # workers' log lines stay quiet (a clip's failure is reported in its result, and a
+            # worker's complaints while the cluster shuts down after Ctrl-C are noise)
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                                   silence_logs=logging.CRITICAL)
             client = Client(cluster)
     except (OSError, TimeoutError) as err:
         if cluster is not None:
