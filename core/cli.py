@@ -6,6 +6,8 @@
     run CLIP --markers M.json --out-dir D [--frames A:B] [the camera options of solve]
                                                track + solve
     demo --out-dir D                           the main job on the built-in sample clip
+    batch FOLDER --out-dir D [--workers N | --scheduler tcp://HOST:8786] ...
+                                               every clip of a folder (core/cli_batch.py)
 
 Every option and output path is checked before any work: bad input exits 2 with one line on
 stderr naming the problem, and writes no output file. A command that worked ends with a short
@@ -65,6 +67,8 @@ def build_parser():
     cli_solve.add_parsers(sub)
     from . import cli_demo
     cli_demo.add_parsers(sub)
+    from . import cli_batch
+    cli_batch.add_parsers(sub)
     return parser
 
 
@@ -72,11 +76,11 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.handler(args)
+        code = args.handler(args)
     except VidmocapError as err:
         print(f"vidmocap: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("vidmocap: interrupted; no output written", file=sys.stderr)
         return 130
-    return 0
+    return code or 0
