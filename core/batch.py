@@ -34,7 +34,7 @@ import sys
 import tempfile
 import time
 
-from .atomic import write_json
+from .atomic import new_file_mode, write_json
 from .errors import VidmocapError
 
 MOVIE_EXTENSIONS = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".ogv")
@@ -190,14 +190,6 @@ def remove_partials(out_dir, names=None):
     return removed
 
 
-def _file_mode():
-    """The mode a new file gets under this process's umask (core.atomic's temporary files are
-    private to their owner until renamed)."""
-    umask = os.umask(0o022)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
 def worker_name():
     return f"{socket.gethostname()}:{os.getpid()}"
 
@@ -339,9 +331,10 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
         # the old manifest goes first: until the new one is written, the clip counts as not done
         if os.path.exists(manifest_path(job)):
             os.unlink(manifest_path(job))
-        mode = _file_mode()
+        mode = new_file_mode()
         for f in files:
-            os.chmod(os.path.join(stage, f), mode)  # readable by whoever reads the shared folder
+            # Blender's own files too get the umask's mode: readable by whoever reads the folder
+            os.chmod(os.path.join(stage, f), mode)
             os.replace(os.path.join(stage, f), os.path.join(job["out_dir"], f))
         write_json(manifest_path(job), {"inputs": key, "outputs": sizes,
                                         "frames": int(len(tracks.frames))}, indent=1)

@@ -39,7 +39,7 @@ def check_args(args):
     """The batch's clips [(name, clip, markers)] once every option is checked (before any work);
     raises VidmocapError naming the bad option."""
     from .batch import find_clips, rig_file
-    from .cli_solve import camera_from_args
+    from .cli_solve import check_solve_options
 
     if args.workers is not None and args.workers < 1:
         raise VidmocapError(f"--workers {args.workers}: give 1 or more worker processes")
@@ -49,9 +49,7 @@ def check_args(args):
     if (args.workers or args.scheduler) and importlib.util.find_spec("distributed") is None:
         raise VidmocapError("--workers and --scheduler need Dask: pip install -e \".[cluster]\" "
                             "(or pip install \"dask[distributed]\")")
-    camera_from_args(args)
-    if not args.height > 0:
-        raise VidmocapError(f"--height {args.height}: give the subject's height in metres")
+    check_solve_options(args)
     if args.in_place and not args.retarget:
         raise VidmocapError("--in-place needs --retarget FILE.blend:ARMATURE")
     if args.retarget:
