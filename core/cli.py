@@ -5,6 +5,7 @@
           [--bvh out.bvh]
     run CLIP --markers M.json --out-dir D      track + solve
     demo --out-dir D                           the main job on the built-in sample clip
+    model fetch                                fetch the landmark model once (core.landmarks)
 
 Bad input exits 2 with one line on stderr naming the problem, and writes no output file.
 """
@@ -68,6 +69,8 @@ def build_parser():
     cli_solve.add_parsers(sub)
     from . import cli_demo
     cli_demo.add_parsers(sub)
+    from . import cli_model
+    cli_model.add_parsers(sub)
     return parser
 
 
