@@ -165,3 +165,22 @@ def test_a_turned_image_gives_the_same_landmarks_through_a_turned_crop(landmark_
     torso = np.hypot(*up)
     assert np.median(np.hypot(*(back[11:29] - upright.xy[11:29]).T)) < 0.05 * torso
     np.testing.assert_allclose(found.world[[23, 24]].mean(axis=0), 0.0, atol=0.05)
+
+
+def test_joints_from_landmarks_known_answer():
+    from core.landmarks import LIMB_LANDMARK, MIRROR, joints_from_landmarks
+    pts = np.zeros((39, 2))
+    for name, k in LIMB_LANDMARK.items():
+        pts[k] = [JOINTS.index(name), 10.0 * JOINTS.index(name)]
+    pts[[11, 12]] = [[-1.0, 0.0], [1.0, 0.0]]     # shoulders' centre (0, 0)
+    pts[[23, 24]] = [[-1.0, 9.0], [1.0, 9.0]]     # hips' centre (0, 9)
+    pts[[7, 8, 2, 5]] = [0.0, -4.0]               # head's centre (0, -4)
+    out = joints_from_landmarks(pts)
+    np.testing.assert_allclose(out[JOINTS.index("pelvis")], [0.0, 9.0])
+    np.testing.assert_allclose(out[JOINTS.index("chest")], [0.0, 3.0])
+    np.testing.assert_allclose(out[JOINTS.index("neck")], [0.0, -1.8])
+    np.testing.assert_allclose(out[JOINTS.index("head_top")], [0.0, -5.1])
+    np.testing.assert_allclose(out[JOINTS.index("knee_r")], pts[LIMB_LANDMARK["knee_r"]])
+    # mirroring twice is the identity, and it exchanges the shoulders
+    assert (MIRROR[MIRROR] == np.arange(39)).all()
+    assert MIRROR[11] == 12 and MIRROR[0] == 0 and MIRROR[33] == 33

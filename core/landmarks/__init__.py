@@ -11,7 +11,8 @@ No new run-time dependency: the network runs in the OpenCV the add-on already sh
 
 from .blazepose import (Crop, Landmarks, LandmarkModel, crop_from_alignment, crop_from_points,
                         LANDMARK_NAMES)
+from .joints import LIMB_LANDMARK, MIRROR, joints_from_landmarks
 from .model import MODEL_FILE, fetch_model, find_model, model_dir
 
 __all__ = ["Crop", "Landmarks", "LandmarkModel", "crop_from_alignment", "crop_from_points",
-           "LANDMARK_NAMES", "MODEL_FILE", "fetch_model", "find_model", "model_dir"]
+           "LANDMARK_NAMES", "LIMB_LANDMARK", "MIRROR", "joints_from_landmarks", "MODEL_FILE", "fetch_model", "find_model", "model_dir"]
