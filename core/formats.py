@@ -2,7 +2,15 @@
 
 markers.json   {"image_size": [W, H], "frame": 1, "joints": {"head_top": [x, y], ...}}
 tracks.json    {"image_size": [W, H], "fps": 30, "frames": [1, ..., N],
-                "joints": {name: {"xy": [[x, y], ...], "confidence": [c, ...]}}}
+                "joints": {name: {"xy": [[x, y], ...], "confidence": [c, ...]}},
+                optional, written by the fused tracker (core.fusion):
+                "model_presence": [p or null, ...],      the landmark model's pose presence
+                                                         per frame (null: not run there)
+                "model_3d": {"units": "m", "joints": {name: [[X, Y, Z] or null, ...]}}}
+                                                         the model's 3D of our 16 joints per
+                                                         frame: hips-centred metres, x right,
+                                                         y down, z away from the camera, sides
+                                                         as in "joints" (null: no model there)
 skeleton.json  {"frames": [...], "units": "m", "camera": {"focal_px": f, "principal_point": [cx, cy]},
                 "joints": {name: [[X, Y, Z], ...]}}
 
@@ -43,13 +51,18 @@ class Tracks:
     """2D joint tracks over a run of frames.
 
     frames: (F,) int64, 1-based frame numbers; xy: (F, 16, 2) float64, pixels;
-    confidence: (F, 16) float64 in [0, 1]; image_size: (W, H); fps: float.
+    confidence: (F, 16) float64 in [0, 1]; image_size: (W, H); fps: float;
+    model_presence: (F,) float64 or None, the landmark model's pose presence (NaN where it was
+    not run); model_xyz: (F, 16, 3) float64 or None, the model's 3D of our joints in metres,
+    hips-centred, image axes (x right, y down, z away from the camera), NaN where absent.
     """
     image_size: tuple
     fps: float
     frames: np.ndarray
     xy: np.ndarray
     confidence: np.ndarray
+    model_presence: np.ndarray = None
+    model_xyz: np.ndarray = None
 
 
 @dataclass
@@ -186,8 +199,48 @@ def tracks_to_dict(tracks):
     for i, name in enumerate(JOINTS):
         joints[name] = {"xy": np.round(tracks.xy[:, i], 3).tolist(),
                         "confidence": np.round(tracks.confidence[:, i], 4).tolist()}
-    return {"image_size": list(tracks.image_size), "fps": float(tracks.fps),
+    data = {"image_size": list(tracks.image_size), "fps": float(tracks.fps),
             "frames": [int(f) for f in tracks.frames], "joints": joints}
+    if tracks.model_presence is not None:
+        data["model_presence"] = [None if not np.isfinite(p) else round(float(p), 4)
+                                  for p in tracks.model_presence]
+    if tracks.model_xyz is not None:
+        data["model_3d"] = {"units": "m", "joints": {
+            name: [None if not np.all(np.isfinite(p)) else np.round(p, 4).tolist()
+                   for p in tracks.model_xyz[:, i]] for i, name in enumerate(JOINTS)}}
+    return data
+
+
+def _model_fields(data, path, n):
+    """The optional model_presence (n,) and model_3d (n, 16, 3) of a tracks file, or None."""
+    presence = xyz = None
+    if "model_presence" in data:
+        values = data["model_presence"]
+        try:
+            presence = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise VidmocapError(f"{path}: 'model_presence' must be numbers or null") from None
+        if presence.shape != (n,):
+            raise VidmocapError(f"{path}: 'model_presence' has {presence.size} values for {n} "
+                                "frames")
+    if "model_3d" in data:
+        joints = data["model_3d"].get("joints") if isinstance(data["model_3d"], dict) else None
+        if not isinstance(joints, dict):
+            raise VidmocapError(f"{path}: 'model_3d' needs 'joints'")
+        xyz = np.full((n, len(JOINTS), 3), np.nan)
+        for i, name in enumerate(JOINTS):
+            points = joints.get(name)
+            if points is None:
+                raise VidmocapError(f"{path}: 'model_3d' joint {name!r} is missing")
+            try:
+                arr = np.array([[np.nan] * 3 if p is None else p for p in points], np.float64)
+            except (TypeError, ValueError):
+                raise VidmocapError(f"{path}: 'model_3d' joint {name!r} is malformed") from None
+            if arr.shape != (n, 3):
+                raise VidmocapError(f"{path}: 'model_3d' joint {name!r} has {len(arr)} points "
+                                    f"for {n} frames")
+            xyz[:, i] = arr
+    return presence, xyz
 
 
 def write_tracks(path, tracks):
@@ -230,8 +283,9 @@ def read_tracks(path):
                 raise VidmocapError(f"{path}: joint {name!r} has a confidence outside [0, 1]")
             conf[:, i] = c
     size = _image_size(data, path) if "image_size" in data else (0, 0)
+    presence, xyz = _model_fields(data, path, n)
     return Tracks(image_size=size, fps=float(data.get("fps", 30.0)), frames=frames.astype(np.int64),
-                  xy=xy, confidence=conf)
+                  xy=xy, confidence=conf, model_presence=presence, model_xyz=xyz)
 
 
 def skeleton_to_dict(skeleton):

@@ -495,15 +495,67 @@ class TrackingRun:
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
 
 
+DETECTORS = ("on", "off")
+_MODELS = {}
+
+
+def _landmark_model():
+    """The landmark model, loaded once per process (``core.landmarks``)."""
+    from .landmarks import LandmarkModel, find_model
+    path = find_model()
+    if path not in _MODELS:
+        _MODELS[path] = LandmarkModel(path)
+    return _MODELS[path]
+
+
+def _warn_stderr(message):
+    import sys
+    print(f"vidmocap: warning: {message}", file=sys.stderr)
+
+
+def make_run(source, markers, *, first=None, last=None, keyframes=None, detector="on",
+             options=None, warn=None):
+    """The tracking run for ``detector``: "on" the fused tracker (``core.fusion.FusedRun``),
+    "off" the paper's tracker alone (``TrackingRun``, with ``options`` TrackerOptions).
+
+    A missing or corrupt model file is bad input (VidmocapError naming the fetch command).
+    Where this OpenCV cannot read the model, ``warn(message)`` (default: one line on stderr)
+    says so and the paper's tracker runs instead; the run's ``notice`` holds that line (None
+    otherwise). Both runs have ``steps()`` -> (done, total) per frame and ``result()``.
+    """
+    if detector not in DETECTORS:
+        raise VidmocapError(f"detector {detector!r}: expected one of {', '.join(DETECTORS)}")
+    notice = None
+    if detector == "on":
+        from .landmarks import ModelUnreadable
+        try:
+            model = _landmark_model()
+        except ModelUnreadable as err:
+            notice = f"{err}; tracking with the paper's tracker alone"
+            (warn or _warn_stderr)(notice)
+        else:
+            from .fusion import FusedRun
+            run = FusedRun(source, markers, model=model, first=first, last=last,
+                           keyframes=keyframes)
+            run.notice = None
+            return run
+    run = TrackingRun(source, markers, first=first, last=last, keyframes=keyframes,
+                      options=options if isinstance(options, TrackerOptions) else None)
+    run.notice = notice
+    return run
+
+
 def track_clip(source, markers, *, first=None, last=None, keyframes=None, options=None,
-               progress=None):
+               progress=None, detector="on"):
     """Track the 16 joints from ``markers`` through frames first..last of ``source``.
 
     source: VideoSource; markers: Markers on frame ``first``; keyframes: {frame: {joint: (x, y)}}
-    corrections; options: TrackerOptions; progress: callable(done, total). Returns Tracks.
+    corrections; options: TrackerOptions (the paper's tracker); progress: callable(done, total);
+    detector: "on" the fused tracker with the landmark model, "off" the paper's tracker alone
+    (``make_run``). Returns Tracks.
     """
-    run = TrackingRun(source, markers, first=first, last=last, keyframes=keyframes,
-                      options=options)
+    run = make_run(source, markers, first=first, last=last, keyframes=keyframes,
+                   detector=detector, options=options)
     for done, total in run.steps():
         if progress is not None:
             progress(done, total)

@@ -109,7 +109,7 @@ class SwingSource:
 def arm_errors(seed, flow_share):
     source = SwingSource(np.random.default_rng(seed))
     markers = Markers(image_size=SIZE, frame=1, xy=swing_pose(1))
-    tracks = track_clip(source, markers, options=TrackerOptions(flow_share=flow_share))
+    tracks = track_clip(source, markers, options=TrackerOptions(flow_share=flow_share), detector="off")
     truth = np.array([swing_pose(f) for f in tracks.frames])
     arm = [JOINT_INDEX["elbow_l"], JOINT_INDEX["wrist_l"]]
     return np.hypot(*(tracks.xy[:, arm] - truth[:, arm]).transpose(2, 0, 1))
@@ -128,6 +128,6 @@ def test_flow_keeps_a_fast_swinging_arm():
 def test_flow_options_out_of_range_are_refused(rng):
     markers = Markers(image_size=SIZE, frame=1, xy=swing_pose(1))
     with pytest.raises(VidmocapError, match="flow_share"):
-        track_clip(SwingSource(rng, count=2), markers, options=TrackerOptions(flow_share=1.5))
+        track_clip(SwingSource(rng, count=2), markers, options=TrackerOptions(flow_share=1.5), detector="off")
     with pytest.raises(VidmocapError, match="flow_scale"):
-        track_clip(SwingSource(rng, count=2), markers, options=TrackerOptions(flow_scale=0.0))
+        track_clip(SwingSource(rng, count=2), markers, options=TrackerOptions(flow_scale=0.0), detector="off")

@@ -106,7 +106,7 @@ def errors(tracks):
 
 
 def test_tracks_a_moving_figure(rng):
-    tracks = track_clip(SyntheticSource(rng), markers_for())
+    tracks = track_clip(SyntheticSource(rng), markers_for(), detector="off")
     assert tracks.xy.shape == (14, 16, 2) and tracks.confidence.shape == (14, 16)
     assert np.all((tracks.confidence >= 0) & (tracks.confidence <= 1))
     err = errors(tracks)
@@ -131,7 +131,7 @@ def test_interpolate_unreliable_fills_a_gap_by_hand():
 
 def test_occlusion_gap_is_low_confidence_and_interpolated(rng):
     source = SyntheticSource(rng, count=12, occluded=(6, 7))
-    tracks = track_clip(source, markers_for(), options=TrackerOptions(max_gap=4))
+    tracks = track_clip(source, markers_for(), options=TrackerOptions(max_gap=4), detector="off")
     wrist = JOINT_INDEX["wrist_l"]
     conf = tracks.confidence[:, wrist]
     assert conf[5:7].max() < conf[[3, 4, 8, 9]].min()
@@ -147,7 +147,7 @@ def test_keyframe_correction_is_met_without_a_jump(rng):
     key_frame = 8
     truth = pose(key_frame)[JOINT_INDEX["wrist_l"]]
     keyframes = {key_frame: {"wrist_l": tuple(truth)}}
-    tracks = track_clip(SyntheticSource(rng), markers_for(xy=wrong), keyframes=keyframes)
+    tracks = track_clip(SyntheticSource(rng), markers_for(xy=wrong), keyframes=keyframes, detector="off")
     wrist = JOINT_INDEX["wrist_l"]
     row = key_frame - 1
     np.testing.assert_allclose(tracks.xy[row, wrist], truth, atol=1e-9)
@@ -186,7 +186,7 @@ def test_keyed_limb_with_a_wrong_first_appearance_is_held(rng):
                     TrackerOptions(rise_weight=0.0)):
         source = SleevedArmSource(np.random.default_rng(seed), count=16)
         tracks = track_clip(source, markers_for(xy=pose(1, 3.0)), keyframes=keyframes,
-                            options=options)
+                            options=options, detector="off")
         truth = np.array([pose(f, 3.0) for f in tracks.frames])
         err = np.hypot(*(tracks.xy - truth).transpose(2, 0, 1))
         after[options.keyframe_template_share] = err[key_frame - 1:, arm]

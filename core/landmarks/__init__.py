@@ -9,10 +9,10 @@ Out: ``Landmarks`` - the model's 39 landmarks in image pixels with their visibil
 No new run-time dependency: the network runs in the OpenCV the add-on already ships.
 """
 
-from .blazepose import (Crop, Landmarks, LandmarkModel, crop_from_alignment, crop_from_points,
+from .blazepose import (Crop, Landmarks, LandmarkModel, ModelUnreadable, crop_from_alignment, crop_from_points,
                         LANDMARK_NAMES)
 from .joints import LIMB_LANDMARK, MIRROR, joints_from_landmarks
 from .model import MODEL_FILE, fetch_model, find_model, model_dir
 
-__all__ = ["Crop", "Landmarks", "LandmarkModel", "crop_from_alignment", "crop_from_points",
+__all__ = ["Crop", "Landmarks", "LandmarkModel", "ModelUnreadable", "crop_from_alignment", "crop_from_points",
            "LANDMARK_NAMES", "LIMB_LANDMARK", "MIRROR", "joints_from_landmarks", "MODEL_FILE", "fetch_model", "find_model", "model_dir"]

@@ -128,6 +128,11 @@ class Landmarks:
     crop: Crop
 
 
+class ModelUnreadable(VidmocapError):
+    """This OpenCV cannot read the TFLite model (built without FlatBuffers): not bad input, the
+    tracker runs without the model."""
+
+
 class LandmarkModel:
     """The landmark network, loaded once; ``run(image, crop)`` -> Landmarks.
 
@@ -141,7 +146,7 @@ class LandmarkModel:
             self.net = cv2.dnn.readNetFromTFLite(path)
         except (cv2.error, AttributeError) as err:
             reason = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
-            raise VidmocapError(f"this OpenCV ({cv2.__version__}) cannot read the TFLite landmark "
+            raise ModelUnreadable(f"this OpenCV ({cv2.__version__}) cannot read the TFLite landmark "
                                 f"model ({reason[:120]}); use the opencv-python-headless wheel, "
                                 "or --detector off") from None
         self.path = path

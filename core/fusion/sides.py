@@ -1,0 +1,78 @@
+"""Which of the model's sides is the person's left: chosen on every frame by the tracker.
+
+The model says which side is left, but on faceless or turning figures it reads front as back
+and mirrors the body on many frames. Its word is therefore one vote among three, per group of
+landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
+- continuity: how far the group's joints would lie from the tracker's prediction (in torso
+  lengths, squared and capped so one wild joint cannot decide);
+- appearance: the morph-block difference D of the group's limb blocks, placed on the joints,
+  against their frame-one colour models (each side's own templates), relative to its typical D;
+- the model's own labelling, a small preference that only breaks ties.
+"""
+
+import numpy as np
+
+from ..landmarks import LANDMARK_NAMES, MIRROR
+from ..skeleton import JOINT_INDEX
+
+_UPPER = [i for i, n in enumerate(LANDMARK_NAMES)
+          if not any(k in n for k in ("hip", "knee", "ankle", "heel", "foot"))]
+_LOWER = [i for i, n in enumerate(LANDMARK_NAMES)
+          if any(k in n for k in ("hip", "knee", "ankle", "heel", "foot"))]
+# landmark index groups, and our joints each group decides
+GROUPS = (
+    (np.array(_UPPER), [JOINT_INDEX[n] for n in ("shoulder_l", "elbow_l", "wrist_l",
+                                                  "shoulder_r", "elbow_r", "wrist_r")]),
+    (np.array(_LOWER), [JOINT_INDEX[n] for n in ("hip_l", "knee_l", "ankle_l",
+                                                  "hip_r", "knee_r", "ankle_r")]),
+)
+CONTINUITY_CAP = 1.0       # torso lengths: beyond this a joint counts as this far
+CONTINUITY_SCALE = 0.25    # torso lengths: the distance that costs 1
+APPEARANCE_WEIGHT = 0.5    # cost per unit of relative D
+MODEL_PREFERENCE = 0.05    # cost of overruling the model's own labelling
+
+
+def permutation(flips):
+    """The landmark index permutation (39,) int for per-group swaps ``flips`` (n_groups,) bool:
+    landmarks[permutation(flips)] relabels the model's answer."""
+    perm = np.arange(len(MIRROR))
+    for (idx, _joints), flip in zip(GROUPS, flips):
+        if flip:
+            perm[idx] = MIRROR[idx]
+    return perm
+
+
+def continuity_cost(joints, pred, torso, prev=None):
+    """Sum over joints of min(|x - ref| / torso, cap)^2 / scale^2; joints, pred (K, 2); ref the
+    nearer of the prediction and, when given, the previous frame's joints prev (K, 2) (a
+    prediction that overshoots cannot then swap the sides)."""
+    d = np.hypot(*(joints - pred).T)
+    if prev is not None:
+        d = np.minimum(d, np.hypot(*(joints - prev).T))
+    d = np.minimum(d / max(torso, 1e-6), CONTINUITY_CAP)
+    return float(np.sum((d / CONTINUITY_SCALE) ** 2))
+
+
+def choose_flips(candidates, pred, torso, appearance=None, prev=None):
+    """Pick each group's labelling.
+
+    candidates: {flips tuple: (16, 2) joints under that labelling} for the labellings to weigh
+    (each group's flip is chosen on its own joints, so the dict holds at least all-False and
+    all-True); pred: (16, 2) the prediction; torso: px; appearance: None or callable(joints
+    (16, 2), group joints list) -> relative D (float, 1 = typical);
+    prev: None or (16, 2) the previous frame's joints (``continuity_cost``). Returns (flips tuple of bool, costs (n_groups, 2)).
+    """
+    costs = np.zeros((len(GROUPS), 2))
+    for g, (_idx, group) in enumerate(GROUPS):
+        for flip in (False, True):
+            key = tuple(flip if k == g else False for k in range(len(GROUPS)))
+            joints = candidates[key] if key in candidates else candidates[
+                tuple(flip for _ in GROUPS)]
+            cost = continuity_cost(joints[group], pred[group], torso,
+                                   None if prev is None else prev[group])
+            if appearance is not None:
+                cost += APPEARANCE_WEIGHT * appearance(joints, group)
+            if flip:
+                cost += MODEL_PREFERENCE
+            costs[g, int(flip)] = cost
+    return tuple(bool(c[1] < c[0]) for c in costs), costs
