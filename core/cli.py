@@ -1,9 +1,10 @@
 """``python -m core COMMAND ...``: the command line of the core (no Blender needed).
 
     track CLIP --markers M.json --out tracks.json [--frames A:B] [--keyframes K.json]
+          [--detector on|off]
     solve tracks.json --out skeleton.json [--focal-mm F --sensor-mm S | --focal-px F] [--height H]
           [--bvh out.bvh]
-    run CLIP --markers M.json --out-dir D      track + solve
+    run CLIP --markers M.json --out-dir D      track + solve [--detector on|off]
     demo --out-dir D                           the main job on the built-in sample clip
     model fetch                                fetch the landmark model once (core.landmarks)
 
@@ -49,8 +50,14 @@ def track_command(args):
     for frame, points in (keyframes or {}).items():
         check_inside(points, source.size, args.keyframes, frame)
     tracks = track_clip(source, markers, first=first, last=last, keyframes=keyframes,
-                        progress=StderrProgress("track"))
+                        progress=StderrProgress("track"), detector=args.detector)
     write_tracks(args.out, tracks)
+
+
+def add_detector_argument(parser):
+    parser.add_argument("--detector", choices=("on", "off"), default="on",
+                        help="on: fuse the landmark model with the paper's tracker (needs "
+                             "`python -m core model fetch` once); off: the paper's tracker alone")
 
 
 def build_parser():
@@ -63,6 +70,7 @@ def build_parser():
     p.add_argument("--out", required=True, help="tracks.json to write")
     p.add_argument("--frames", help="frame range A:B, 1-based, inclusive")
     p.add_argument("--keyframes", help="corrections on later frames (marker sets, any joints)")
+    add_detector_argument(p)
     p.set_defaults(handler=track_command)
 
     from . import cli_solve

@@ -69,7 +69,7 @@ def run_command(args):
     source = open_video(args.clip)
     markers = read_markers(args.markers)
     check_marker_image_size(markers, source.size, args.markers)
-    tracks = track_clip(source, markers, progress=StderrProgress("track"))
+    tracks = track_clip(source, markers, progress=StderrProgress("track"), detector=args.detector)
     check_tracks(tracks)
     os.makedirs(args.out_dir, exist_ok=True)
     write_tracks(os.path.join(args.out_dir, "tracks.json"), tracks)
@@ -89,5 +89,7 @@ def add_parsers(sub):
     p.add_argument("clip", help="movie file, image folder or image pattern")
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
     p.add_argument("--out-dir", required=True, help="folder for tracks.json, skeleton.json, .bvh")
+    from .cli import add_detector_argument
+    add_detector_argument(p)
     add_camera_arguments(p)
     p.set_defaults(handler=run_command)

@@ -553,7 +553,7 @@ def _pan_homography(wide, camera):
 
 
 def render_frames(xyz_world, camera, *, seed=0, height_m=1.75, noise_sigma=3.0, lighting=0.08,
-                  fps=30.0, wall_distance=None, occluder=False, cameras=None):
+                  fps=30.0, wall_distance=None, occluder=False, cameras=None, others=()):
     """Yield (frame number, (H, W, 3) uint8 BGR image, (16,) bool visible) for each frame.
 
     xyz_world: (F, 16, 3) metres; camera: dict of look_at_camera. ``noise_sigma``: sensor noise,
@@ -562,7 +562,10 @@ def render_frames(xyz_world, camera, *, seed=0, height_m=1.75, noise_sigma=3.0, 
     behind it (the visibility flags record what it hides); cameras: None for a still camera, or
     one camera per frame turning about ``camera``'s eye (panning_cameras): the room is then
     rendered once through a wider camera and turned into every frame's view by a homography.
+    others: more people, each (F, 16, 3) world metres, in their own clothes (drawn into the same
+    depth buffer, so they may hide the subject; the visibility flags are the subject's).
     """
+    others_textures = [_materials(np.random.default_rng([seed, 2 + i])) for i in range(len(others))]
     rng = np.random.default_rng(seed)
     w, h = camera["image_size"]
     textures = _materials(rng)
@@ -609,6 +612,11 @@ def render_frames(xyz_world, camera, *, seed=0, height_m=1.75, noise_sigma=3.0, 
         points = _part_segments(xyz_world[k:k + 1], height_m)
         points_cam = {name: world_to_camera(p[0], view) for name, p in points.items()}
         _render_figure(image, zbuf, points_cam, view, textures, height_m, gain)
+        for other, other_textures in zip(others, others_textures):
+            points = _part_segments(other[k:k + 1], height_m)
+            _render_figure(image, zbuf, {name: world_to_camera(p[0], view)
+                                         for name, p in points.items()},
+                           view, other_textures, height_m, gain)
         xy = project_camera(xyz_cam[k], view)
         visible = _visibility(zbuf, xy, xyz_cam[k], radii)
         dy, dx = rng.integers(0, 32, 2)
@@ -642,10 +650,34 @@ def _draw_shadow(image, xyz_world, camera, height_m):
     image[y0:y1, x0:x1] *= (1.0 - 0.35 * mask)[..., None]
 
 
+COMPANION_DEPTH = 0.6     # the companion's distance from the camera over the subject's
+COMPANION_SIDE_M = 0.9    # and how far it stands beside the subject's line of sight, metres
+
+
+def _companion(xyz_world, motion, camera, n_frames, fps, height_m, seed, motion_options):
+    """A second person's world joints (F, 16, 3): the same motion from another seed (or the
+    given array), moved towards the camera to COMPANION_DEPTH of the subject's distance and
+    COMPANION_SIDE_M along the camera's x axis."""
+    if isinstance(motion, str):
+        other = MOTIONS[motion](n_frames, fps=fps, height_m=height_m, seed=seed + 7,
+                                **(motion_options or {}))
+    else:
+        other = xyz_world.copy()
+    eye = -camera["R_world_to_cam"].T @ camera["t_world_to_cam"]
+    side = camera["R_world_to_cam"][0] * [1.0, 1.0, 0.0]
+    side /= np.linalg.norm(side)
+    pelvis = xyz_world[:, JOINT_INDEX["pelvis"]].mean(axis=0)
+    # move the whole track: its mean pelvis to eye + depth (pelvis - eye) + side, on the floor
+    target = eye + COMPANION_DEPTH * (pelvis - eye) + COMPANION_SIDE_M * side
+    shift = target - other[:, JOINT_INDEX["pelvis"]].mean(axis=0)
+    shift[2] = 0.0
+    return other + shift
+
+
 def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), seed=0, fps=30.0,
                 height_m=1.75, focal_px=None, camera=None, noise_sigma=3.0, lighting=0.08,
                 image_sequence=False, marker_noise_px=0.0, occluder=False, motion_options=None,
-                pan=False, progress=None):
+                pan=False, companion=False, progress=None):
     """Render a synthetic case folder in the benchmark's format; returns SyntheticCase.
 
     out_dir: folder to create (files inside are replaced); motion: "walk", "run" or "wave"
@@ -660,6 +692,9 @@ def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), s
     pan: the camera stays where it is but turns (yaw only) to follow the pelvis in every frame;
     the case's camera is then frame 1's, ``cameras`` holds every frame's, and gt.json's camera
     has "moving": true with R_world_to_cam_per_frame / t_world_to_cam_per_frame;
+    companion: a second person of the same motion (its own seed and clothes) walks between
+    the camera and the subject at COMPANION_DEPTH of its distance, beside it in the image: nearer
+    and larger, so a tracker must follow the marked one, not the most prominent;
     progress: callable(done, total).
     All random choices (gait variation, camera, clothes, room, noise) follow ``seed``.
     """
@@ -683,6 +718,8 @@ def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), s
     else:
         cameras = panning_cameras(camera, xyz_world[:, JOINT_INDEX["pelvis"], :2]) if pan else None
         camera = camera if cameras is None else cameras[0]
+    others = [_companion(xyz_world, motion, camera, n_frames, fps, height_m, seed,
+                         motion_options)] if companion else []
     xyz_cam = _camera_space(xyz_world, camera, cameras)
     if (xyz_cam[..., 2] <= 0.1).any():
         raise VidmocapError("synthetic camera: joints behind the camera")
@@ -703,7 +740,8 @@ def render_case(out_dir, *, motion="walk", n_frames=90, image_size=(640, 360), s
                 raise VidmocapError(f"{clip_path}: OpenCV cannot write an mp4v movie here")
         for number, image, vis in render_frames(xyz_world, camera, seed=seed + 1, height_m=height_m,
                                                 noise_sigma=noise_sigma, lighting=lighting,
-                                                fps=fps, occluder=occluder, cameras=cameras):
+                                                fps=fps, occluder=occluder, cameras=cameras,
+                                                others=others):
             visible[number - 1] = vis
             if writer is None:
                 cv2.imwrite(os.path.join(work, "frames", f"{number:05d}.png"), image)

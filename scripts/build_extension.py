@@ -12,7 +12,8 @@
    OpenCV's wheels are abi3 (one per platform for every Python 3); scipy's are per version.
 2. Writes the wheel list (``wheels = [...]``) and ``platforms`` into the manifest: the repository's
    blender_manifest.toml when building every platform (the default), else only the staged copy.
-3. Stages the extension (manifest, root __init__.py, vidmocap_addon/, core/, wheels/) in
+3. Stages the extension (manifest, root __init__.py, vidmocap_addon/, core/, wheels/, and
+   models/ with the landmark model and its licence, ``python -m core model fetch``'s files) in
    build/stage (removed after a successful build), runs ``blender --command extension validate`` on it and
    ``blender --command extension build --split-platforms`` into --out-dir, then validates each zip.
 
@@ -110,6 +111,24 @@ def stage(stage_dir, manifest_text, wheels):
         shutil.copy2(path, os.path.join(stage_dir, "wheels", name))
 
 
+def stage_model(stage_dir):
+    """Bundle the landmark model and its licence into the staged extension's models/ folder
+    (``core.landmarks.model.BUNDLED_DIR``), fetched once into the user cache if need be."""
+    sys.path.insert(0, REPO)
+    from core.errors import VidmocapError
+    from core.landmarks import model
+
+    try:
+        path = model.fetch_model(log=lambda line: print(line, file=sys.stderr))
+    except VidmocapError as err:
+        raise BuildError(f"the landmark model: {err}") from None
+    folder = os.path.join(stage_dir, os.path.basename(model.BUNDLED_DIR))
+    os.makedirs(folder, exist_ok=True)
+    shutil.copy2(path, os.path.join(folder, model.MODEL_FILE))
+    shutil.copy2(os.path.join(os.path.dirname(path), model.LICENCE_FILE),
+                 os.path.join(folder, model.LICENCE_FILE))
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--blender", default="blender", help="command that runs Blender 4.2+")
@@ -131,6 +150,7 @@ def main(argv=None):
                 f.write(text)
         stage_dir = os.path.join(build, "stage")
         stage(stage_dir, text, wheels)
+        stage_model(stage_dir)
         run(blender + ["--command", "extension", "validate", stage_dir], "extension validate")
         os.makedirs(args.out_dir, exist_ok=True)
         out_dir = os.path.abspath(args.out_dir)

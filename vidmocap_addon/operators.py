@@ -101,6 +101,8 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
         if self._run.up_to_date:
             self._report_done(clip, 0, 0, stopped=False)
             return {'FINISHED'}
+        if getattr(self._run, "notice", None):
+            self.report({'WARNING'}, self._run.notice)
         self._clip_name = clip.name
         self._steps = self._run.steps()
         wm = context.window_manager

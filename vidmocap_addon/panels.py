@@ -44,6 +44,7 @@ class VIDMOCAP_PT_main(bpy.types.Panel):
         col.operator("vidmocap.add_joint_markers", icon='TRACKER')
         col.operator("vidmocap.track_joints", icon='TRACKING_FORWARDS')
         col.operator("vidmocap.build_skeleton", icon='OUTLINER_OB_ARMATURE')
+        layout.prop(settings, "use_detector")
         layout.prop(settings, "lost_below", slider=True)
 
         if settings.status:

@@ -21,6 +21,11 @@ class VIDMOCAP_PG_clip(bpy.types.PropertyGroup):
                     "floor while it stands (knees and ankles move; hips, trunk and hands are "
                     "left alone). Off: the raw solve",
         default=True)
+    use_detector: BoolProperty(
+        name="Landmark Model",
+        description="Track Joints fuses the learned landmark model with the paper's tracker; "
+                    "off: the paper's Kalman and morph-block tracker alone",
+        default=True)
     lost_below: FloatProperty(
         name="Disable Below", description="Tracked markers whose confidence is below this are "
                                           "written disabled (the tracker lost the joint there)",

@@ -86,9 +86,11 @@ class ClipTracking:
         self.last_clip_frame = last_clip_frame
         markers = formats.Markers(image_size=size, frame=start + offset, xy=xy)
         keyframes = {f + offset: pts for f, pts in self.keyed.items() if f > start}
-        self.run = tracker.TrackingRun(source, markers, first=start + offset,
-                                       last=last_clip_frame + offset, keyframes=keyframes or None,
-                                       options=options)
+        self.run = tracker.make_run(source, markers, first=start + offset,
+                                    last=last_clip_frame + offset, keyframes=keyframes or None,
+                                    detector="on" if clip.vidmocap.use_detector else "off",
+                                    options=options, warn=lambda _message: None)
+        self.notice = self.run.notice  # why the landmark model could not run, or None
 
     def steps(self):
         """Yield (done, total) once per frame tracked."""

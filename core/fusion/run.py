@@ -133,6 +133,7 @@ class FusedRun:
         self.definitions = JointDefinitions()
         self.prev = FrameState(self.first, xy.copy(), xy=xy.copy(), conf=np.ones(len(JOINTS)))
         self.lost = 0
+        self.held = xy.copy()   # each joint where it was last held with confidence
         lm = self._run_model(image, steps.crop_for(xy))
         presence, xyz = np.nan, None
         if lm is not None:
@@ -176,6 +177,7 @@ class FusedRun:
         pred = state.pred
         torso = torso_of(prev.xy)
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
+        motion = np.hypot(*(pred - prev.xy).T)
         due = ((len(self.frames) % MODEL_EVERY == 0) or self.lost > 0
                or float(np.min(prev.conf)) < RERUN_BELOW)
         if due:
@@ -185,14 +187,18 @@ class FusedRun:
             flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
                                                        self._appearance(work, offset), prev.xy)
             limbs = [JOINT_INDEX[n] for n in steps.LIMB_LANDMARK]
-            far = np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)) / torso
-            if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE:
+            far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
+                      np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
+            # a lost body is looked for ever wider around where it was last held
+            if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
                 state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
+                if self.lost:
+                    # re-found: the gates open around the model's answer
+                    motion = np.maximum(motion, np.hypot(*(cue - pred).T))
                 self.lost = 0
             else:
                 self.lost += 1
         fixed = self.keyframes.get(number, {})
-        motion = np.hypot(*(pred - prev.xy).T)
         xy = state.xy
         for stage in FUSE_STAGES:
             starts = np.where(np.isfinite(state.cue_l) & (state.rel_l[:, None] > 0.5),
@@ -228,6 +234,8 @@ class FusedRun:
         if fixed:
             self._take_key(state, fixed)
         steps.update(self.kalmans, state, self.r0)
+        held = state.conf >= 0.5
+        self.held[held] = xy[held]
         self._typicals(state)
         steps.adapt_blocks(self.parts, work, offset, state, ADAPT_RATE)
         s = steps.body_scale(xy, self.longest) / self.scale0

@@ -247,12 +247,16 @@ def body_scale(xy, longest):
 
 def update(kalmans, state, r0):
     """Equation 2 for every joint with the fused position; the measurement noise grows as the
-    confidence falls (r0 / confidence); a keyed joint restarts its filter there."""
+    confidence falls (r0 / confidence), and a joint without a trustworthy cue (below 0.3) has
+    its velocity and acceleration halved; a keyed joint restarts its filter there."""
     for j, k in enumerate(kalmans):
         if state.keyed[j]:
             k.reset(state.xy[j])
         else:
             k.update(state.xy[j], r=r0 / max(state.conf[j], 0.05))
+            if state.conf[j] < 0.3:
+                # no trustworthy cue: stop extrapolating (a lost joint must not fly off)
+                k.x[2:] *= 0.5
 
 
 def adapt_blocks(parts, work, offset, state, rate, min_conf=0.6):
