@@ -134,7 +134,8 @@ class FusedRun:
         self.prev = FrameState(self.first, xy.copy(), xy=xy.copy(), conf=np.ones(len(JOINTS)))
         self.lost = 0
         self.held = xy.copy()   # each joint where it was last held with confidence
-        lm = self._run_model(image, steps.crop_for(xy))
+        self.good_crop = steps.crop_for(xy)   # the last crop whose landmarks were taken
+        lm = self._run_model(image, self.good_crop)
         presence, xyz = np.nan, None
         if lm is not None:
             flips, lm, _cue, _rel = steps.read_landmarks(lm, self.definitions, xy)
@@ -178,11 +179,12 @@ class FusedRun:
         torso = torso_of(prev.xy)
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         motion = np.hypot(*(pred - prev.xy).T)
+        refound = False
         due = ((len(self.frames) % MODEL_EVERY == 0) or self.lost > 0
                or float(np.min(prev.conf)) < RERUN_BELOW)
         if due:
-            margin = steps.CROP_MARGIN * (1.0 + 0.5 * min(self.lost, 3))
-            state.crop = steps.crop_for(pred, margin=margin)
+            state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
+                                         self.lost)
             lm = self._run_model(image, state.crop)
             flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
                                                        self._appearance(work, offset), prev.xy)
@@ -192,7 +194,10 @@ class FusedRun:
             # a lost body is looked for ever wider around where it was last held
             if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
                 state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
-                if self.lost:
+                # the crop the landmarks' own body implies, for the next frames
+                self.good_crop = steps.crop_for(cue)
+                refound = self.lost > 0
+                if refound:
                     # re-found: the gates open around the model's answer
                     motion = np.maximum(motion, np.hypot(*(cue - pred).T))
                 self.lost = 0
@@ -233,6 +238,10 @@ class FusedRun:
                 xy[j] = np.clip(xy[j], -0.5, self._limit)
         if fixed:
             self._take_key(state, fixed)
+        if refound:
+            # the filters restart where the person was found again (no velocity from the gap)
+            for j, k in enumerate(self.kalmans):
+                k.reset(xy[j])
         steps.update(self.kalmans, state, self.r0)
         held = state.conf >= 0.5
         self.held[held] = xy[held]

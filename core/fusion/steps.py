@@ -38,6 +38,11 @@ FUSE_STAGES = ((HEAD_TOP,), (NECK,), (PELVIS, CHEST),
 # length (CROP_PAD torso lengths), times CROP_MARGIN
 CROP_MARGIN = 1.2
 CROP_PAD = 0.35
+# a frame's crop side stays within this factor of the last good crop's; while the person is
+# lost, the crop grows by REFIND_GROWTH per frame around where it was last held
+CROP_CHANGE = 1.3
+REFIND_GROWTH = 0.25
+REFIND_MAX_LOST = 4
 # a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
 GATE = 0.6
 OUT_OF_GATE = 0.02
@@ -107,6 +112,21 @@ def crop_for(xy, *, margin=CROP_MARGIN, theta=None):
     reach = float(max(np.abs(d @ u).max(), np.abs(d @ v).max()))
     half = (reach + CROP_PAD * torso_of(xy)) * margin
     return Crop((float(xy[PELVIS, 0]), float(xy[PELVIS, 1])), max(2.0 * half, 16.0), theta)
+
+
+def crop_near(pred, good, held, lost):
+    """The crop of a frame: ``crop_for`` the prediction pred (16, 2), its side kept within
+    CROP_CHANGE of the last crop whose landmarks were taken (``good``: a wild prediction must
+    not blow the crop up). After ``lost`` frames without landmarks the person is looked for
+    where it was last held (held (16, 2)): the last good crop's turn and side, grown by
+    REFIND_GROWTH per lost frame (up to REFIND_MAX_LOST frames)."""
+    if lost > 0:
+        grow = 1.0 + REFIND_GROWTH * min(lost, REFIND_MAX_LOST)
+        return Crop((float(held[PELVIS, 0]), float(held[PELVIS, 1])), good.side * grow,
+                    good.theta)
+    crop = crop_for(pred)
+    side = float(np.clip(crop.side, good.side / CROP_CHANGE, good.side * CROP_CHANGE))
+    return Crop(crop.centre, side, crop.theta)
 
 
 def landmark_reliability(lm):

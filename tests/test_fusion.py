@@ -1,0 +1,416 @@
+"""The fused tracker (core.fusion): each step alone on known answers, then the whole run on the
+project's synthetic renders (those need the landmark model: fetched once, skipped where it cannot
+be): tracking, no collapse through blank frames, keyframes, a nearer larger second person;
+bad input (a missing model), the fallback where OpenCV cannot read it, the tracks.json fields."""
+
+import json
+
+import numpy as np
+import pytest
+
+from core.errors import VidmocapError
+from core.formats import Markers, Tracks, read_markers, read_tracks, write_tracks
+from core.fusion import sides, steps
+from core.fusion.definitions import JointDefinitions, landmark_frames
+from core.kalman import ConstantAccelerationKalman
+from core.landmarks import LIMB_LANDMARK, MIRROR, ModelUnreadable
+from core.landmarks import model as model_file
+from core.skeleton import JOINT_INDEX, JOINTS
+from core.video import open_video
+
+J = JOINT_INDEX
+
+
+def _turn(points, angle, scale, shift):
+    c, s = np.cos(angle), np.sin(angle)
+    return scale * points @ np.array([[c, s], [-s, c]]) + shift
+
+
+def _landmarks(rng):
+    """A plausible upright set of 39 landmarks (pixels) with a little noise."""
+    lm = rng.normal(0.0, 2.0, (39, 2)) + [200.0, 200.0]
+    place = {"left_shoulder": (230, 120), "right_shoulder": (170, 120), "left_elbow": (240, 170),
+             "right_elbow": (160, 170), "left_wrist": (245, 215), "right_wrist": (155, 215),
+             "left_hip": (220, 230), "right_hip": (180, 230), "left_knee": (222, 300),
+             "right_knee": (178, 300), "left_ankle": (224, 370), "right_ankle": (176, 370),
+             "left_ear": (212, 80), "right_ear": (188, 80), "left_eye": (208, 75),
+             "right_eye": (192, 75)}
+    from core.landmarks import LANDMARK_NAMES
+    for name, p in place.items():
+        lm[LANDMARK_NAMES.index(name)] = p
+    return lm
+
+
+# -- definitions --------------------------------------------------------------------------------
+
+def test_definitions_learn_known_coefficients_and_turn_with_the_body(rng):
+    lm = _landmarks(rng)
+    truth = rng.uniform(-0.2, 0.2, (len(JOINTS), 2))
+    a, e1, e2 = landmark_frames(lm)
+    xy = a + truth[:, :1] * e1 + truth[:, 1:] * e2
+    d = JointDefinitions()
+    d.learn(lm, xy)
+    # the ridge shrinks the answer a little; the joints come back within a pixel or two
+    np.testing.assert_allclose(d.apply(lm), xy, atol=2.5)
+    # the same body turned by 100 degrees, scaled 1.5 and moved: the joints go with it
+    moved = _turn(lm, np.radians(100), 1.5, [40.0, -30.0])
+    np.testing.assert_allclose(d.apply(moved), _turn(xy, np.radians(100), 1.5, [40.0, -30.0]),
+                               atol=4.0)
+
+
+def test_a_limb_offset_is_capped_at_a_share_of_its_bone(rng):
+    lm = _landmarks(rng)
+    xy = JointDefinitions().apply(lm)
+    wrist = J["wrist_l"]
+    xy[wrist] += [0.0, 200.0]     # an absurd marker: far below the wrist landmark
+    d = JointDefinitions()
+    d.learn(lm, xy)
+    bone = np.hypot(*(lm[LIMB_LANDMARK["wrist_l"]] - lm[LIMB_LANDMARK["elbow_l"]]))
+    off = np.hypot(*(d.apply(lm)[wrist] - lm[LIMB_LANDMARK["wrist_l"]]))
+    assert off == pytest.approx(0.3 * bone, rel=0.02)
+
+
+# -- sides --------------------------------------------------------------------------------------
+
+def test_side_choice_undoes_a_mirrored_answer(rng):
+    lm = _landmarks(rng)
+    d = JointDefinitions()
+    truth = d.apply(lm)
+    # the model read the figure front as back: its landmarks carry the other side's labels
+    mirrored = lm[MIRROR]
+    cand = {f: d.apply(mirrored[sides.permutation(f)])
+            for f in ((False, False), (True, False), (False, True), (True, True))}
+    flips, costs = sides.choose_flips(cand, truth + rng.normal(0, 3, truth.shape), 100.0)
+    assert flips == (True, True)
+    assert (costs[:, 1] < costs[:, 0]).all()
+    # the model's own labelling when it was right
+    cand = {f: d.apply(lm[sides.permutation(f)]) for f in cand}
+    assert sides.choose_flips(cand, truth, 100.0)[0] == (False, False)
+
+
+def test_side_choice_falls_back_on_appearance_when_continuity_is_even(rng):
+    lm = _landmarks(rng)
+    d = JointDefinitions()
+    cand = {f: d.apply(lm[sides.permutation(f)])
+            for f in ((False, False), (True, False), (False, True), (True, True))}
+    # a prediction midway between the sides: continuity cannot tell
+    pred = 0.5 * (cand[(False, False)] + cand[(True, True)])
+    upper_l = [J["shoulder_l"], J["elbow_l"], J["wrist_l"]]
+
+    def appearance(joints, group):
+        # the frame-one template of the left arm matches only where the model put "right"
+        on_right = np.allclose(joints[upper_l], cand[(True, True)][upper_l])
+        return 0.5 if on_right else 3.0
+    flips, _ = sides.choose_flips(cand, pred, 100.0, appearance)
+    assert flips[0] is True
+
+
+# -- crop, fuse, bones, update --------------------------------------------------------------------
+
+def test_crop_is_centred_on_the_hips_and_turned_to_the_body():
+    xy = np.zeros((len(JOINTS), 2))
+    xy[J["pelvis"]] = [100.0, 100.0]
+    xy[J["neck"]] = [200.0, 100.0]          # lying, head to the right
+    xy[J["head_top"]] = [250.0, 100.0]
+    xy[[J[n] for n in ("chest", "shoulder_l", "shoulder_r")]] = [180.0, 100.0]
+    xy[[J[n] for n in ("hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r", "elbow_l",
+                       "elbow_r", "wrist_l", "wrist_r")]] = [60.0, 100.0]
+    crop = steps.crop_for(xy, margin=1.0)
+    assert crop.centre == (100.0, 100.0)
+    assert crop.theta == pytest.approx(np.pi / 2)
+    # the head_top 150 px from the hips plus CROP_PAD torso lengths is half the side
+    assert crop.side == pytest.approx(2 * (150.0 + steps.CROP_PAD * 100.0))
+    # the head is at the top of the crop
+    assert crop.to_crop(xy[J["head_top"]])[1] < 128
+
+
+def test_fusion_weights_cues_and_gates_a_wrong_one():
+    pred = np.array([0.0, 0.0])
+    torso = 100.0
+    # both cues in the gate: the mean weighted by reliability x weight
+    xy, conf = steps.fuse_joint(pred, np.array([10.0, 0.0]), 1.0, np.array([0.0, 10.0]), 1.0,
+                                torso)
+    wl, wb = steps.LANDMARK_WEIGHT, steps.BLOCK_WEIGHT
+    np.testing.assert_allclose(xy, [10 * wl / (wl + wb), 10 * wb / (wl + wb)])
+    assert conf == pytest.approx(1.0)
+    # a landmark far outside the gate cannot drag the joint from a good block match
+    xy, _ = steps.fuse_joint(pred, np.array([300.0, 0.0]), 0.9, np.array([5.0, 0.0]), 0.8, torso)
+    assert np.hypot(*(xy - [5.0, 0.0])) < 0.15 * 300
+    # no cue at all: the prediction, not trusted
+    xy, conf = steps.fuse_joint(pred, np.full(2, np.nan), 0.0, np.full(2, np.nan), 0.0, torso)
+    np.testing.assert_allclose(xy, pred)
+    assert conf == 0.0
+    # every cue out of the gate and an unsure landmark: the prediction, low confidence
+    xy, conf = steps.fuse_joint(pred, np.array([300.0, 0.0]), 0.3, np.full(2, np.nan), 0.0,
+                                torso)
+    np.testing.assert_allclose(xy, pred)
+    assert conf < 0.3
+
+
+def test_a_bone_is_cut_to_its_longest_length_within_the_slack():
+    xy = np.zeros((len(JOINTS), 2))
+    xy[J["elbow_l"]] = [0.0, 0.0]
+    xy[J["wrist_l"]] = [0.0, 100.0]
+    assert steps.check_bone(xy, J["wrist_l"], longest=50.0, scale=1.0)
+    np.testing.assert_allclose(xy[J["wrist_l"]], [0.0, 50.0 * steps.BONE_SLACK])
+    # foreshortened (shorter) bones are left alone
+    xy[J["wrist_l"]] = [0.0, 20.0]
+    assert not steps.check_bone(xy, J["wrist_l"], longest=50.0, scale=1.0)
+
+
+def test_body_scale_reads_the_unforeshortened_bones(rng):
+    xy = rng.uniform(0, 300, (len(JOINTS), 2))
+    longest = np.zeros(len(JOINTS))
+    for j, a in steps.ANCHOR.items():
+        longest[j] = np.hypot(*(xy[j] - xy[a]))
+    assert steps.body_scale(xy, longest) == pytest.approx(1.0)
+    assert steps.body_scale(1.5 * xy, longest) == pytest.approx(1.5)
+
+
+def test_update_trusts_confident_joints_and_stops_lost_ones():
+    kalmans = [ConstantAccelerationKalman([0.0, 0.0], q=1.0, r=1.0, p0=1.0) for _ in JOINTS]
+    for t in range(1, 8):
+        pred = steps.predict(kalmans)
+        state = steps.FrameState(t, pred, xy=np.tile([5.0 * t, 0.0], (len(JOINTS), 1)),
+                                 conf=np.ones(len(JOINTS)))
+        steps.update(kalmans, state, 1.0)
+    assert steps.predict(kalmans)[0, 0] == pytest.approx(40.0, abs=2.0)
+    # a lost joint (confidence 0) keeps its place rather than flying on
+    state = steps.FrameState(9, np.zeros((len(JOINTS), 2)),
+                             xy=np.array([k.position for k in kalmans]),
+                             conf=np.zeros(len(JOINTS)))
+    before = kalmans[0].velocity
+    steps.update(kalmans, state, 1.0)
+    assert np.hypot(*kalmans[0].velocity) < np.hypot(*before)
+
+
+# -- tracks.json ----------------------------------------------------------------------------------
+
+def test_tracks_round_trip_the_model_fields(tmp_path, rng):
+    n = 4
+    presence = np.array([0.9, np.nan, 0.5, 1.0])
+    xyz = rng.normal(0, 0.3, (n, len(JOINTS), 3))
+    xyz[1] = np.nan
+    tracks = Tracks((64, 48), 30.0, np.arange(1, n + 1), rng.uniform(0, 40, (n, len(JOINTS), 2)),
+                    np.ones((n, len(JOINTS))), model_presence=presence, model_xyz=xyz)
+    write_tracks(tmp_path / "t.json", tracks)
+    data = json.loads((tmp_path / "t.json").read_text())
+    assert data["model_presence"][1] is None and data["model_3d"]["units"] == "m"
+    back = read_tracks(tmp_path / "t.json")
+    np.testing.assert_allclose(back.model_presence, presence, atol=1e-4)
+    np.testing.assert_allclose(back.model_xyz, xyz, atol=1e-4)
+    # a file without them (the paper's tracker, older files) reads as None
+    write_tracks(tmp_path / "old.json", Tracks((64, 48), 30.0, np.arange(1, n + 1), tracks.xy,
+                                               tracks.confidence))
+    old = read_tracks(tmp_path / "old.json")
+    assert old.model_presence is None and old.model_xyz is None
+    data["model_presence"] = [0.5]
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(VidmocapError, match="model_presence"):
+        read_tracks(tmp_path / "bad.json")
+
+
+# -- bad input and the fallback -------------------------------------------------------------------
+
+@pytest.fixture
+def no_model(tmp_path, monkeypatch):
+    monkeypatch.setenv("VIDMOCAP_MODEL_DIR", str(tmp_path / "empty"))
+    monkeypatch.setattr(model_file, "BUNDLED_DIR", str(tmp_path / "no-bundle"))
+
+
+@pytest.fixture(scope="module")
+def tiny_case(tmp_path_factory):
+    from core.synthetic import render_case
+    return render_case(tmp_path_factory.mktemp("tiny"), n_frames=4, image_size=(320, 180), seed=5)
+
+
+def test_a_missing_model_is_bad_input_naming_the_fetch_command(no_model, tiny_case, capsys,
+                                                               tmp_path):
+    from core.cli import main
+    from core.tracker import make_run
+    source = open_video(tiny_case.clip_path)
+    markers = read_markers(tiny_case.markers_path)
+    with pytest.raises(VidmocapError, match="python -m core model fetch"):
+        make_run(source, markers, detector="on")
+    out = tmp_path / "out" / "tracks.json"
+    code = main(["track", tiny_case.clip_path, "--markers", tiny_case.markers_path, "--out",
+                 str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "python -m core model fetch" in err[0]
+    assert not out.exists()
+    # the paper's tracker alone needs no model
+    code = main(["track", tiny_case.clip_path, "--markers", tiny_case.markers_path, "--out",
+                 str(out), "--detector", "off"])
+    assert code == 0 and read_tracks(out).model_presence is None
+
+
+def test_an_unknown_detector_is_refused(tiny_case):
+    from core.tracker import make_run
+    with pytest.raises(VidmocapError, match="detector"):
+        make_run(open_video(tiny_case.clip_path), read_markers(tiny_case.markers_path),
+                 detector="maybe")
+
+
+def test_an_opencv_that_cannot_read_the_model_says_so_and_tracks_without_it(monkeypatch,
+                                                                            tiny_case):
+    from core import tracker
+
+    def unreadable():
+        raise ModelUnreadable("this OpenCV (4.10.0) cannot read the TFLite landmark model "
+                              "(Build OpenCV with FlatBuffers)")
+    monkeypatch.setattr(tracker, "_landmark_model", unreadable)
+    said = []
+    run = tracker.make_run(open_video(tiny_case.clip_path), read_markers(tiny_case.markers_path),
+                           detector="on", warn=said.append)
+    assert isinstance(run, tracker.TrackingRun)
+    assert len(said) == 1 and "FlatBuffers" in said[0] and "\n" not in said[0]
+    assert run.notice == said[0]
+    for _ in run.steps():
+        pass
+    assert len(run.result().frames) == 4
+
+
+def test_the_extension_build_stages_the_model_and_its_licence(tmp_path, monkeypatch):
+    import importlib.util
+    from tests.conftest import REPO
+    try:
+        folder = model_file.model_dir()
+        model_file.fetch_model(folder=folder)
+    except VidmocapError as err:
+        pytest.skip(f"the landmark model cannot be fetched here: {err}")
+    spec = importlib.util.spec_from_file_location("build_extension",
+                                                  REPO / "scripts" / "build_extension.py")
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
+    build.stage_model(str(tmp_path))
+    staged = tmp_path / "models"
+    assert model_file.sha256_of(staged / model_file.MODEL_FILE) == model_file.MODEL_SHA256
+    assert "Apache" in (staged / model_file.LICENCE_FILE).read_text()
+
+
+# -- the whole run on synthetic renders (needs the model) -----------------------------------------
+
+@pytest.fixture(scope="module")
+def landmark_model():
+    from core.landmarks import LandmarkModel
+    try:
+        return LandmarkModel(model_file.fetch_model())
+    except VidmocapError as err:
+        pytest.skip(f"the landmark model cannot be fetched here: {err}")
+
+
+@pytest.fixture(scope="module")
+def walk_case(tmp_path_factory):
+    from core.synthetic import render_case
+    return render_case(tmp_path_factory.mktemp("walk"), motion="walk", n_frames=10,
+                       image_size=(480, 270), seed=11)
+
+
+def _truth(case):
+    return np.asarray(case.xy, np.float64)
+
+
+def _pck20(xy, truth):
+    torso = np.median(np.hypot(*(truth[:, J["neck"]] - truth[:, J["pelvis"]]).T))
+    return float(np.mean(np.hypot(*(xy[1:] - truth[1:]).transpose(2, 0, 1)) <= 0.2 * torso))
+
+
+class Blanked:
+    """A source whose frames in ``blank`` are flat grey (the person gone)."""
+
+    def __init__(self, source, blank):
+        self.source, self.blank = source, set(blank)
+        self.size, self.fps, self.frame_count = source.size, source.fps, source.frame_count
+
+    def frame_range(self, first=None, last=None):
+        return self.source.frame_range(first, last)
+
+    def frames(self, first=None, last=None):
+        for number, image in self.source.frames(first, last):
+            yield number, (np.full_like(image, 128) if number in self.blank else image)
+
+
+def _run(source, markers, model, keyframes=None):
+    from core.fusion import FusedRun
+    run = FusedRun(source, markers, model=model, keyframes=keyframes)
+    for _ in run.steps():
+        pass
+    return run, run.result()
+
+
+def test_fused_tracker_follows_the_synthetic_walk(landmark_model, walk_case):
+    _run_obj, tracks = _run(open_video(walk_case.clip_path), read_markers(walk_case.markers_path),
+                            landmark_model)
+    assert _pck20(tracks.xy, _truth(walk_case)) >= 0.9
+    assert tracks.model_presence.shape == (10,) and np.all(tracks.model_presence[1:] > 0.5)
+    assert tracks.model_xyz.shape == (10, len(JOINTS), 3)
+    # hips-centred metres: the pelvis at the origin, the body about a metre and a half tall
+    np.testing.assert_allclose(tracks.model_xyz[:, J["pelvis"]], 0.0, atol=1e-9)
+    height = np.ptp(tracks.model_xyz[:, :, 1], axis=1)
+    assert np.all((height > 1.0) & (height < 2.2))
+
+
+def test_no_collapse_when_the_person_vanishes(landmark_model, walk_case):
+    truth = _truth(walk_case)
+    source = Blanked(open_video(walk_case.clip_path), blank=(4, 5, 6))
+    run, tracks = _run(source, read_markers(walk_case.markers_path), landmark_model)
+    torso = np.hypot(*(truth[0, J["neck"]] - truth[0, J["pelvis"]]))
+
+    def extent(xy):
+        return sum(np.hypot(*(xy[j] - xy[a])) for j, a in steps.ANCHOR.items())
+    raw = np.array(run.xy)
+    for f in range(len(raw)):
+        # the skeleton neither shrinks nor grows; interpolated over the gap, it stays on the body
+        assert 0.7 < extent(raw[f]) / extent(truth[0]) < 1.3, f
+        assert np.hypot(*(tracks.xy[f, J["pelvis"]] - truth[f, J["pelvis"]])) < 0.5 * torso, f
+    # the blank frames are not trusted; once the person is back the track holds them again
+    assert np.all(tracks.confidence[3:6] < 0.5)
+    assert _pck20(tracks.xy[6:], truth[6:]) >= 0.85
+    assert np.isnan(tracks.model_presence[3:6]).sum() == 0  # the model ran and said "nobody"
+    assert np.all(tracks.model_presence[3:6] < 0.5)
+
+
+def test_keyframes_override_and_relearn_the_definitions(landmark_model, walk_case):
+    truth = _truth(walk_case)
+    torso = np.hypot(*(truth[0, J["neck"]] - truth[0, J["pelvis"]]))
+    up = (truth[0, J["neck"]] - truth[0, J["pelvis"]]) / torso
+    # the artist marks the neck higher than the truth on frame one (their own convention) ...
+    marked = truth[0].copy()
+    marked[J["neck"]] += 0.15 * torso * up
+    markers = Markers(walk_case.image_size, 1, marked)
+    # ... and keys it higher still on frame 5; the wrist is keyed off its place there
+    key_neck = truth[4, J["neck"]] + 0.3 * torso * up
+    key_wrist = truth[4, J["wrist_l"]] + [0.25 * torso, 0.0]
+    keys = {5: {"neck": key_neck.tolist(), "wrist_l": key_wrist.tolist()}}
+    def rise_of(tracks):
+        return ((tracks.xy[:, J["neck"]] - truth[:, J["neck"]]) @ up) / torso
+    # without keys the whole track follows the frame-one convention
+    _run_obj, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model)
+    assert np.all(np.abs(rise_of(tracks) - 0.15) < 0.07), rise_of(tracks)
+    _run_obj, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model, keys)
+    rise = rise_of(tracks)
+    # the frames before the key lean towards it, so the run meets it without a jump
+    assert np.all(np.diff(rise[:5]) > 0), rise
+    # the key overrides both cues on its frame, exactly
+    np.testing.assert_allclose(tracks.xy[4, J["neck"]], key_neck)
+    np.testing.assert_allclose(tracks.xy[4, J["wrist_l"]], key_wrist)
+    assert tracks.confidence[4, J["neck"]] == 1.0
+    # and from there on the re-learned relation holds the track near the key's convention
+    assert np.all(np.abs(rise[5:] - 0.3) < 0.08), rise
+    wrist_off = np.hypot(*(tracks.xy[5:7, J["wrist_l"]] - truth[5:7, J["wrist_l"]]).T) / torso
+    assert np.all(wrist_off > 0.1)
+
+
+def test_follows_the_marked_person_past_a_nearer_larger_one(landmark_model, tmp_path):
+    from core.synthetic import render_case
+    case = render_case(tmp_path / "two", motion="walk", n_frames=10, image_size=(480, 270),
+                       seed=4, companion=True)
+    _run_obj, tracks = _run(open_video(case.clip_path), read_markers(case.markers_path),
+                            landmark_model)
+    truth = _truth(case)
+    torso = np.median(np.hypot(*(truth[:, J["neck"]] - truth[:, J["pelvis"]]).T))
+    trunk = [J[n] for n in ("head_top", "neck", "chest", "pelvis")]
+    # the head and trunk never leave the marked person (the other one is 1.7 times larger)
+    assert np.all(np.hypot(*(tracks.xy[:, trunk] - truth[:, trunk]).transpose(2, 0, 1))
+                  < 0.2 * torso)
+    assert _pck20(tracks.xy, truth) >= 0.85
