@@ -5,7 +5,8 @@ on the 14 joints MediaPipe maps (no head_top, no chest), and the tracking fps.
         [--clips DIR] [--cpu N] [--json out.json]
 
 One process pinned to one CPU with OpenCV at one thread; frames are decoded before timing
-(``DecodedClip``), so fps is tracking only. Scores come from ``core.metrics.score_2d``.
+(``DecodedClip``), so fps is tracking only; cpu-fps counts this process's CPU time only
+(what one free core would give on a machine shared with other work). Scores come from ``core.metrics.score_2d``.
 """
 
 import argparse
@@ -37,12 +38,13 @@ def main(argv=None):
     shared14 = [JOINT_INDEX[n] for n in JOINTS if n not in ("head_top", "chest")]
     rows = []
     for case, source, options in tracker_cases.selected_cases(args):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         run = make_run(source, case.markers, detector=args.detector, options=options)
         for _ in run.steps():
             pass
         tracks = run.result()
         seconds = time.perf_counter() - start
+        cpu_seconds = time.process_time() - cpu
         n = len(case.frames)
         pred = tracks.xy[:n]
         s16 = score_2d(pred, case.true_xy, case.visible, case.scored)
@@ -50,10 +52,12 @@ def main(argv=None):
                        [j for j in case.scored if j in shared14])
         row = {"case": case.name, "pck20": s16["pck20"], "lost": s16["lost"],
                "pck20_14": s14["pck20"], "fps": n / seconds,
+               "cpu_fps": n / cpu_seconds,
                "model_runs": getattr(run, "model_runs", 0)}
         rows.append(row)
         print(f"{case.name:18s} pck20 {row['pck20']:.3f}  lost {row['lost']:.3f}  "
               f"pck20/14 {row['pck20_14']:.3f}  {row['fps']:5.1f} fps  "
+              f"{row['cpu_fps']:5.1f} cpu-fps  "
               f"model {row['model_runs']}/{n}", flush=True)
     renders = [r for r in rows if r["case"] not in REAL]
     if renders:
@@ -61,7 +65,8 @@ def main(argv=None):
               f"lost {np.mean([r['lost'] for r in renders]):.3f}  "
               f"pck20/14 {np.mean([r['pck20_14'] for r in renders]):.3f}  "
               f"min {min(r['pck20'] for r in renders):.3f}  "
-              f"fps {np.mean([r['fps'] for r in renders]):.1f}")
+              f"fps {np.mean([r['fps'] for r in renders]):.1f}  "
+              f"cpu-fps {np.mean([r['cpu_fps'] for r in renders]):.1f}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(rows, f, indent=1)

@@ -8,6 +8,7 @@ import numpy as np
 from ..errors import VidmocapError
 from ..formats import Tracks
 from ..kalman import ConstantAccelerationKalman
+from ..landmarks import Crop, crop_from_alignment
 from ..morph_block import BlockModel, BlockShape, sample_block
 from ..skeleton import JOINT_INDEX, JOINTS
 from ..track_geometry import interpolate_unreliable, pixels_per_height
@@ -18,7 +19,7 @@ from .definitions import JointDefinitions
 from .steps import ANCHOR, FUSE_STAGES, FrameState, torso_of
 
 # the model runs on every MODEL_EVERY-th frame, and on any frame after one whose landmarks were
-# refused or whose fused confidence fell below RERUN_BELOW; the Kalman filter and the blocks
+# refused or whose mean fused confidence fell below RERUN_BELOW; the Kalman filter and the blocks
 # carry the frames between
 MODEL_EVERY = 1
 RERUN_BELOW = 0.5
@@ -86,6 +87,7 @@ class FusedRun:
         self.frames, self.xy, self.confidence, self.keyed = [], [], [], []
         self.presence, self.xyz = [], []
         self.model_runs = 0
+        self.pending = []   # rows carried by the prediction, waiting for the next model frame
         self.started = False
 
     @property
@@ -135,6 +137,7 @@ class FusedRun:
         self.lost = 0
         self.held = xy.copy()   # each joint where it was last held with confidence
         self.good_crop = steps.crop_for(xy)   # the last crop whose landmarks were taken
+        self.good_pelvis = xy[steps.PELVIS]
         lm = self._run_model(image, self.good_crop)
         presence, xyz = np.nan, None
         if lm is not None:
@@ -180,11 +183,20 @@ class FusedRun:
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         motion = np.hypot(*(pred - prev.xy).T)
         refound = False
-        due = ((len(self.frames) % MODEL_EVERY == 0) or self.lost > 0
-               or float(np.min(prev.conf)) < RERUN_BELOW)
+        due = ((len(self.frames) % MODEL_EVERY == 0) or self.lost > 0 or number in self.keyframes
+               or float(np.mean(prev.conf)) < RERUN_BELOW)
+        if not due:
+            self._carry(state)
+            return
         if due:
-            state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
-                                         self.lost)
+            if steps.CROP_RULE == "reach" or self.lost:
+                state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
+                                             self.lost)
+            else:
+                shift = 0.5 * (pred[steps.PELVIS] + prev.xy[steps.PELVIS]) - self.good_pelvis
+                g = self.good_crop
+                state.crop = Crop((g.centre[0] + shift[0], g.centre[1] + shift[1]), g.side,
+                                  g.theta)
             lm = self._run_model(image, state.crop)
             flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
                                                        self._appearance(work, offset), prev.xy)
@@ -195,7 +207,12 @@ class FusedRun:
             if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
                 state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
                 # the crop the landmarks' own body implies, for the next frames
-                self.good_crop = steps.crop_for(cue)
+                self.good_crop = (steps.crop_for(cue) if steps.CROP_RULE == "reach" else
+                                  crop_from_alignment(lm.xy[33], lm.xy[34]))
+                if steps.CROP_RULE == "hybrid":
+                    g, r = self.good_crop, steps.crop_for(cue, theta=self.good_crop.theta)
+                    self.good_crop = Crop(g.centre, max(g.side, r.side), g.theta)
+                self.good_pelvis = cue[steps.PELVIS]
                 refound = self.lost > 0
                 if refound:
                     # re-found: the gates open around the model's answer
@@ -212,8 +229,9 @@ class FusedRun:
                 if not np.all(np.isfinite(starts[j])):
                     a = ANCHOR.get(j)
                     starts[j] = pred[j] if a is None else xy[a] + (pred[j] - pred[a])
-            found = steps.measure_stage(self.parts, work, offset, xy, starts,
-                                        [j for j in stage if j not in fixed], self.scale)
+            wanted = [j for j in stage if j not in fixed
+                      and (steps.BLOCK_WEIGHT > 0 or state.rel_l[j] < 0.5)]
+            found = steps.measure_stage(self.parts, work, offset, xy, starts, wanted, self.scale)
             for j in stage:
                 if j in fixed:
                     xy[j], state.conf[j], state.keyed[j] = fixed[j], 1.0, True
@@ -238,6 +256,7 @@ class FusedRun:
                 xy[j] = np.clip(xy[j], -0.5, self._limit)
         if fixed:
             self._take_key(state, fixed)
+        self._fill_pending(xy, state.conf)
         if refound:
             # the filters restart where the person was found again (no velocity from the gap)
             for j, k in enumerate(self.kalmans):
@@ -254,6 +273,29 @@ class FusedRun:
         xyz = steps.model_xyz(state.landmarks) if state.landmarks is not None else None
         self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence, xyz)
         self.prev = state
+
+    def _carry(self, state):
+        """A frame between model runs: the Kalman prediction carries it (no update); its row is
+        replaced by the interpolation between the model frames around it once the next one is
+        fused (``_fill_pending``)."""
+        state.xy = np.clip(state.pred, -0.5, self._limit)
+        state.conf = 0.5 * self.prev.conf
+        self.pending.append(len(self.frames))
+        self._append(state.number, state.xy.copy(), state.conf.copy(), state.keyed.copy(),
+                     np.nan, None)
+        self.prev = state
+
+    def _fill_pending(self, xy, conf):
+        """Rows carried since the last model frame: the linear interpolation between it and
+        this frame's fused joints xy (16, 2), confidence the lower of the two."""
+        if not self.pending:
+            return
+        a, k = self.pending[0] - 1, len(self.frames)
+        for row in self.pending:
+            t = (row - a) / (k - a)
+            self.xy[row] = (1.0 - t) * self.xy[a] + t * xy
+            self.confidence[row] = np.minimum(self.confidence[a], conf)
+        self.pending = []
 
     def _typicals(self, state):
         """Each part's typical D: the first match's, then a running mean of the confident

@@ -41,6 +41,7 @@ CROP_PAD = 0.35
 # a frame's crop side stays within this factor of the last good crop's; while the person is
 # lost, the crop grows by REFIND_GROWTH per frame around where it was last held
 CROP_CHANGE = 1.3
+CROP_RULE = "reach"
 REFIND_GROWTH = 0.25
 REFIND_MAX_LOST = 4
 # a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
@@ -216,13 +217,14 @@ def fuse_joint(pred, cue_l, rel_l, cue_b, rel_b, torso, motion=0.0):
     Returns (xy (2,), confidence in [0, 1]).
     """
     gate = GATE * torso + motion
-    cues, weights, inside = [], [], []
+    cues, weights, rels, inside = [], [], [], []
     for cue, rel, k in ((cue_l, rel_l, LANDMARK_WEIGHT), (cue_b, rel_b, BLOCK_WEIGHT)):
-        if cue is None or not np.all(np.isfinite(cue)) or rel <= 0:
+        if cue is None or not np.all(np.isfinite(cue)) or rel * k <= 0:
             continue
         ok = float(np.hypot(*(cue - pred))) <= gate
         cues.append(cue)
         weights.append(k * rel * (1.0 if ok else OUT_OF_GATE))
+        rels.append(rel if ok else 0.0)
         inside.append(ok)
     if not cues:
         return pred.copy(), 0.0
@@ -233,9 +235,8 @@ def fuse_joint(pred, cue_l, rel_l, cue_b, rel_b, torso, motion=0.0):
     w = np.array(weights)
     # x = sum_k w_k c_k / sum_k w_k
     xy = (w[:, None] * np.array(cues)).sum(axis=0) / w.sum()
-    conf = float(np.clip(max(w[i] / k for i, k in enumerate(
-        [LANDMARK_WEIGHT if c is cue_l else BLOCK_WEIGHT for c in cues])), 0.0, 1.0))
-    return xy, conf
+    # confidence: the most reliable cue inside the gate
+    return xy, float(np.clip(max(rels), 0.0, 1.0))
 
 
 # -- check the skeleton -------------------------------------------------------------------------
