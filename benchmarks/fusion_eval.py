@@ -2,7 +2,7 @@
 on the 14 joints MediaPipe maps (no head_top, no chest), and the tracking fps.
 
     PYTHONPATH=. python benchmarks/fusion_eval.py [--only walk,wave] [--detector on|off]
-        [--clips DIR] [--cpu N] [--json out.json]
+        [--clips DIR] [--cpu N] [--json out.json] [--max-frames N]
 
 One process pinned to one CPU with OpenCV at one thread; frames are decoded before timing
 (``DecodedClip``), so fps is tracking only; cpu-fps counts this process's CPU time only
@@ -27,6 +27,7 @@ def main(argv=None):
     tracker_cases.add_arguments(parser)
     parser.add_argument("--detector", choices=("on", "off"), default="on")
     parser.add_argument("--json", help="write the per-clip rows here")
+    parser.add_argument("--max-frames", type=int, help="track and score only the first N frames")
     args = parser.parse_args(argv)
     tracker_cases.pin(args)
     import numpy as np
@@ -39,17 +40,18 @@ def main(argv=None):
     rows = []
     for case, source, options in tracker_cases.selected_cases(args):
         start, cpu = time.perf_counter(), time.process_time()
-        run = make_run(source, case.markers, detector=args.detector, options=options)
+        last = min(args.max_frames, source.frame_count) if args.max_frames else None
+        run = make_run(source, case.markers, last=last, detector=args.detector, options=options)
         for _ in run.steps():
             pass
         tracks = run.result()
         seconds = time.perf_counter() - start
         cpu_seconds = time.process_time() - cpu
-        n = len(case.frames)
+        n = len(tracks.frames)
         pred = tracks.xy[:n]
-        s16 = score_2d(pred, case.true_xy, case.visible, case.scored)
-        s14 = score_2d(pred, case.true_xy, case.visible,
-                       [j for j in case.scored if j in shared14])
+        true, visible = case.true_xy[:n], case.visible[:n]
+        s16 = score_2d(pred, true, visible, case.scored)
+        s14 = score_2d(pred, true, visible, [j for j in case.scored if j in shared14])
         row = {"case": case.name, "pck20": s16["pck20"], "lost": s16["lost"],
                "pck20_14": s14["pck20"], "fps": n / seconds,
                "cpu_fps": n / cpu_seconds,

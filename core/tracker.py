@@ -501,7 +501,12 @@ _MODELS = {}
 
 def _landmark_model():
     """The landmark model, loaded once per process (``core.landmarks``)."""
-    from .landmarks import LandmarkModel, find_model
+    from .landmarks import LandmarkModel, ModelUnreadable, find_model
+    from .landmarks.blazepose import tflite_unsupported
+    # an OpenCV that cannot read TFLite at all makes the model file moot: said before the file
+    reason = tflite_unsupported()
+    if reason:
+        raise ModelUnreadable(reason)
     path = find_model()
     if path not in _MODELS:
         _MODELS[path] = LandmarkModel(path)

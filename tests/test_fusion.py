@@ -270,6 +270,16 @@ def test_an_opencv_that_cannot_read_the_model_says_so_and_tracks_without_it(monk
     assert len(run.result().frames) == 4
 
 
+def test_an_opencv_without_tflite_needs_no_model_file(no_model, monkeypatch, tiny_case):
+    from core import tracker
+    from core.landmarks import blazepose
+    monkeypatch.setattr(blazepose, "_TFLITE_PROBE", "built without FlatBuffers")
+    said = []
+    run = tracker.make_run(open_video(tiny_case.clip_path), read_markers(tiny_case.markers_path),
+                           warn=said.append)
+    assert isinstance(run, tracker.TrackingRun) and "FlatBuffers" in said[0]
+
+
 def test_the_extension_build_stages_the_model_and_its_licence(tmp_path, monkeypatch):
     import importlib.util
     from tests.conftest import REPO

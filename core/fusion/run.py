@@ -19,10 +19,12 @@ from .definitions import JointDefinitions
 from .steps import ANCHOR, FUSE_STAGES, FrameState, torso_of
 
 # the model runs on every MODEL_EVERY-th frame, and on any frame after one whose landmarks were
-# refused or whose mean fused confidence fell below RERUN_BELOW; the Kalman filter and the blocks
-# carry the frames between
+# refused, whose mean fused confidence fell below RERUN_BELOW, or where some joint is predicted
+# to move more than SLOW torso lengths; the Kalman prediction carries a frame between, and the
+# interpolation between the model frames around it replaces it
 MODEL_EVERY = 1
-RERUN_BELOW = 0.5
+RERUN_BELOW = 0.8
+SLOW = 0.06
 # a frame's landmarks count (for re-learning, for the crop) above this pose presence
 PRESENT = 0.5
 # Kalman noise (equations 1-2) in torso lengths: acceleration q, measurement r
@@ -183,8 +185,11 @@ class FusedRun:
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         motion = np.hypot(*(pred - prev.xy).T)
         refound = False
-        due = ((len(self.frames) % MODEL_EVERY == 0) or self.lost > 0 or number in self.keyframes
-               or float(np.mean(prev.conf)) < RERUN_BELOW)
+        # the model may rest on a frame only right after a model frame, while the body moves
+        # slowly (every joint's predicted motion under SLOW torso lengths) and is held well
+        due = (len(self.frames) % MODEL_EVERY == 0 or self.lost > 0 or number in self.keyframes
+               or self.pending or float(np.mean(prev.conf)) < RERUN_BELOW
+               or float(motion.max()) > SLOW * torso)
         if not due:
             self._carry(state)
             return
@@ -230,7 +235,7 @@ class FusedRun:
                     a = ANCHOR.get(j)
                     starts[j] = pred[j] if a is None else xy[a] + (pred[j] - pred[a])
             wanted = [j for j in stage if j not in fixed
-                      and (steps.BLOCK_WEIGHT > 0 or state.rel_l[j] < 0.5)]
+                      and (steps.BLOCKS_EVERYWHERE or state.rel_l[j] < steps.RELIABLE)]
             found = steps.measure_stage(self.parts, work, offset, xy, starts, wanted, self.scale)
             for j in stage:
                 if j in fixed:
@@ -277,13 +282,12 @@ class FusedRun:
     def _carry(self, state):
         """A frame between model runs: the Kalman prediction carries it (no update); its row is
         replaced by the interpolation between the model frames around it once the next one is
-        fused (``_fill_pending``)."""
+        fused (``_fill_pending``). The next model frame looks back to the last fused one."""
         state.xy = np.clip(state.pred, -0.5, self._limit)
         state.conf = 0.5 * self.prev.conf
         self.pending.append(len(self.frames))
         self._append(state.number, state.xy.copy(), state.conf.copy(), state.keyed.copy(),
                      np.nan, None)
-        self.prev = state
 
     def _fill_pending(self, xy, conf):
         """Rows carried since the last model frame: the linear interpolation between it and

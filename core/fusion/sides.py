@@ -3,10 +3,12 @@
 The model says which side is left, but on faceless or turning figures it reads front as back
 and mirrors the body on many frames. Its word is therefore one vote among three, per group of
 landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
-- continuity: how far the group's joints would lie from the tracker's prediction (in torso
-  lengths, squared and capped so one wild joint cannot decide);
-- appearance: the morph-block difference D of the group's limb blocks, placed on the joints,
-  against their frame-one colour models (each side's own templates), relative to its typical D;
+- continuity: how far the group's joints would lie from the tracker's prediction or the last
+  frame (in torso lengths, squared and capped so one wild joint cannot decide; the shoulders and
+  hips, which move least, weigh most);
+- appearance, where continuity leaves the choice close: the morph-block difference D of the
+  group's limb blocks, placed on the joints, against their frame-one colour models (each side's
+  own templates), relative to its typical D;
 - the model's own labelling, a small preference that only breaks ties.
 """
 
@@ -42,7 +44,14 @@ def permutation(flips):
     return perm
 
 
-def continuity_cost(joints, pred, torso, prev=None):
+# continuity weight of each group joint (the groups' order: root, middle, end joint per side):
+# the shoulders and hips move least and decide most
+CONTINUITY_WEIGHTS = np.array([3.0, 1.5, 1.0, 3.0, 1.5, 1.0])
+# appearance is looked at only where continuity leaves the choice this close (cost units)
+AMBIGUOUS = 4.0
+
+
+def continuity_cost(joints, pred, torso, prev=None, weights=None):
     """Sum over joints of min(|x - ref| / torso, cap)^2 / scale^2; joints, pred (K, 2); ref the
     nearer of the prediction and, when given, the previous frame's joints prev (K, 2) (a
     prediction that overshoots cannot then swap the sides)."""
@@ -50,29 +59,31 @@ def continuity_cost(joints, pred, torso, prev=None):
     if prev is not None:
         d = np.minimum(d, np.hypot(*(joints - prev).T))
     d = np.minimum(d / max(torso, 1e-6), CONTINUITY_CAP)
-    return float(np.sum((d / CONTINUITY_SCALE) ** 2))
+    w = np.ones(len(d)) if weights is None else weights
+    return float(np.sum(w * (d / CONTINUITY_SCALE) ** 2))
 
 
 def choose_flips(candidates, pred, torso, appearance=None, prev=None):
     """Pick each group's labelling.
 
-    candidates: {flips tuple: (16, 2) joints under that labelling} for the labellings to weigh
-    (each group's flip is chosen on its own joints, so the dict holds at least all-False and
-    all-True); pred: (16, 2) the prediction; torso: px; appearance: None or callable(joints
-    (16, 2), group joints list) -> relative D (float, 1 = typical);
-    prev: None or (16, 2) the previous frame's joints (``continuity_cost``). Returns (flips tuple of bool, costs (n_groups, 2)).
+    candidates: {flips tuple: (16, 2) joints under that labelling}, at least the labellings
+    that swap one group alone and none (each group's flip is chosen on its own joints);
+    pred: (16, 2) the prediction; torso: px; appearance: None or callable(joints (16, 2),
+    group joints list) -> relative D (float, 1 = typical); prev: None or (16, 2) the previous
+    frame's joints (``continuity_cost``). Returns (flips tuple of bool, costs (n_groups, 2)).
     """
     costs = np.zeros((len(GROUPS), 2))
     for g, (_idx, group) in enumerate(GROUPS):
         for flip in (False, True):
             key = tuple(flip if k == g else False for k in range(len(GROUPS)))
-            joints = candidates[key] if key in candidates else candidates[
-                tuple(flip for _ in GROUPS)]
+            joints = candidates[key]
             cost = continuity_cost(joints[group], pred[group], torso,
-                                   None if prev is None else prev[group])
-            if appearance is not None:
-                cost += APPEARANCE_WEIGHT * appearance(joints, group)
+                                   None if prev is None else prev[group], CONTINUITY_WEIGHTS)
             if flip:
                 cost += MODEL_PREFERENCE
             costs[g, int(flip)] = cost
+        if appearance is not None and abs(costs[g, 1] - costs[g, 0]) < AMBIGUOUS:
+            for flip in (False, True):
+                key = tuple(flip if k == g else False for k in range(len(GROUPS)))
+                costs[g, int(flip)] += APPEARANCE_WEIGHT * appearance(candidates[key], group)
     return tuple(bool(c[1] < c[0]) for c in costs), costs

@@ -47,6 +47,10 @@ REFIND_MAX_LOST = 4
 # a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
 GATE = 0.6
 OUT_OF_GATE = 0.02
+# the blocks are matched for every joint (BLOCKS_EVERYWHERE) or only where the landmark's
+# reliability is below RELIABLE (or there is no landmark)
+BLOCKS_EVERYWHERE = True
+RELIABLE = 0.5
 # the landmark cue's weight against the block cue's (each times its reliability)
 LANDMARK_WEIGHT = 1.0
 BLOCK_WEIGHT = 0.3

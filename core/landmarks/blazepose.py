@@ -133,6 +133,34 @@ class ModelUnreadable(VidmocapError):
     tracker runs without the model."""
 
 
+def tflite_unsupported():
+    """Why this OpenCV cannot read TFLite models at all (one line), or None when it can.
+
+    Probed once with a 16-byte non-model: an OpenCV built with FlatBuffers refuses it as an
+    incorrect model, one built without refuses any TFLite input ("Build OpenCV with
+    FlatBuffers"), so the answer needs no model file.
+    """
+    global _TFLITE_PROBE
+    if _TFLITE_PROBE is None:
+        reason = ""
+        if not hasattr(cv2, "dnn") or not hasattr(cv2.dnn, "readNetFromTFLite"):
+            reason = "its dnn module has no TFLite reader"
+        else:
+            try:
+                cv2.dnn.readNetFromTFLite(np.zeros(16, np.uint8))
+            except cv2.error as err:
+                if "FlatBuffers" in str(err):
+                    reason = "built without FlatBuffers"
+        _TFLITE_PROBE = reason
+    if not _TFLITE_PROBE:
+        return None
+    return (f"this OpenCV ({cv2.__version__}) cannot read the TFLite landmark model "
+            f"({_TFLITE_PROBE}); use the opencv-python-headless wheel, or --detector off")
+
+
+_TFLITE_PROBE = None
+
+
 class LandmarkModel:
     """The landmark network, loaded once; ``run(image, crop)`` -> Landmarks.
 
