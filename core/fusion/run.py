@@ -8,7 +8,6 @@ import numpy as np
 from ..errors import VidmocapError
 from ..formats import Tracks
 from ..kalman import ConstantAccelerationKalman
-from ..landmarks import Crop, crop_from_alignment
 from ..morph_block import BlockModel, BlockShape, sample_block
 from ..skeleton import JOINT_INDEX, JOINTS
 from ..track_geometry import interpolate_unreliable, pixels_per_height
@@ -18,13 +17,6 @@ from . import sides, steps
 from .definitions import JointDefinitions
 from .steps import ANCHOR, FUSE_STAGES, FrameState, torso_of
 
-# the model runs on every MODEL_EVERY-th frame, and on any frame after one whose landmarks were
-# refused, whose mean fused confidence fell below RERUN_BELOW, or where some joint is predicted
-# to move more than SLOW torso lengths; the Kalman prediction carries a frame between, and the
-# interpolation between the model frames around it replaces it
-MODEL_EVERY = 1
-RERUN_BELOW = 0.8
-SLOW = 0.06
 # a frame's landmarks count (for re-learning, for the crop) above this pose presence
 PRESENT = 0.5
 # Kalman noise (equations 1-2) in torso lengths: acceleration q, measurement r
@@ -89,7 +81,6 @@ class FusedRun:
         self.frames, self.xy, self.confidence, self.keyed = [], [], [], []
         self.presence, self.xyz = [], []
         self.model_runs = 0
-        self.pending = []   # rows carried by the prediction, waiting for the next model frame
         self.started = False
 
     @property
@@ -138,8 +129,7 @@ class FusedRun:
         self.prev = FrameState(self.first, xy.copy(), xy=xy.copy(), conf=np.ones(len(JOINTS)))
         self.lost = 0
         self.held = xy.copy()   # each joint where it was last held with confidence
-        self.good_crop = steps.crop_for(xy)   # the last crop whose landmarks were taken
-        self.good_pelvis = xy[steps.PELVIS]
+        self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
         lm = self._run_model(image, self.good_crop)
         presence, xyz = np.nan, None
         if lm is not None:
@@ -185,51 +175,35 @@ class FusedRun:
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         motion = np.hypot(*(pred - prev.xy).T)
         refound = False
-        # the model may rest on a frame only right after a model frame, while the body moves
-        # slowly (every joint's predicted motion under SLOW torso lengths) and is held well
-        due = (len(self.frames) % MODEL_EVERY == 0 or self.lost > 0 or number in self.keyframes
-               or self.pending or float(np.mean(prev.conf)) < RERUN_BELOW
-               or float(motion.max()) > SLOW * torso)
-        if not due:
-            self._carry(state)
-            return
-        if due:
-            if steps.CROP_RULE == "reach" or self.lost:
-                state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
-                                             self.lost)
-            else:
-                shift = 0.5 * (pred[steps.PELVIS] + prev.xy[steps.PELVIS]) - self.good_pelvis
-                g = self.good_crop
-                state.crop = Crop((g.centre[0] + shift[0], g.centre[1] + shift[1]), g.side,
-                                  g.theta)
-            lm = self._run_model(image, state.crop)
-            flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
-                                                       self._appearance(work, offset), prev.xy)
-            limbs = [JOINT_INDEX[n] for n in steps.LIMB_LANDMARK]
-            far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
-                      np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
-            # a lost body is looked for ever wider around where it was last held
-            if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
-                state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
-                # the crop the landmarks' own body implies, for the next frames
-                self.good_crop = (steps.crop_for(cue) if steps.CROP_RULE == "reach" else
-                                  crop_from_alignment(lm.xy[33], lm.xy[34]))
-                if steps.CROP_RULE == "hybrid":
-                    g, r = self.good_crop, steps.crop_for(cue, theta=self.good_crop.theta)
-                    self.good_crop = Crop(g.centre, max(g.side, r.side), g.theta)
-                self.good_pelvis = cue[steps.PELVIS]
-                refound = self.lost > 0
-                if refound:
-                    # re-found: the gates open around the model's answer
-                    motion = np.maximum(motion, np.hypot(*(cue - pred).T))
-                self.lost = 0
-            else:
-                self.lost += 1
+        # the model runs on every frame (frames carried by the prediction alone between runs
+        # scored clearly worse on the bench)
+        state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
+                                     self.lost)
+        lm = self._run_model(image, state.crop)
+        presence = lm.pose_presence   # recorded whether or not the answer is taken
+        flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
+                                                   self._appearance(work, offset), prev.xy)
+        limbs = [JOINT_INDEX[n] for n in steps.LIMB_LANDMARK]
+        far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
+                  np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
+        # a lost body is looked for ever wider around where it was last held
+        if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
+            state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
+            # the crop the landmarks' own body implies, for the next frames
+            self.good_crop = steps.crop_for(cue)
+            refound = self.lost > 0
+            if refound:
+                # re-found: the gates open around the model's answer
+                motion = np.maximum(motion, np.hypot(*(cue - pred).T))
+            self.lost = 0
+        else:
+            self.lost += 1
         fixed = self.keyframes.get(number, {})
         xy = state.xy
         for stage in FUSE_STAGES:
-            starts = np.where(np.isfinite(state.cue_l) & (state.rel_l[:, None] > 0.5),
-                              state.cue_l, np.nan)
+            # the blocks search from the prediction (carried by the fused parent), so they are
+            # a cue of their own, not the landmark's echo
+            starts = np.full((len(JOINTS), 2), np.nan)
             for j in stage:
                 if not np.all(np.isfinite(starts[j])):
                     a = ANCHOR.get(j)
@@ -261,7 +235,6 @@ class FusedRun:
                 xy[j] = np.clip(xy[j], -0.5, self._limit)
         if fixed:
             self._take_key(state, fixed)
-        self._fill_pending(xy, state.conf)
         if refound:
             # the filters restart where the person was found again (no velocity from the gap)
             for j, k in enumerate(self.kalmans):
@@ -273,33 +246,9 @@ class FusedRun:
         steps.adapt_blocks(self.parts, work, offset, state, ADAPT_RATE)
         s = steps.body_scale(xy, self.longest) / self.scale0
         self.scale = float(np.clip(s, self.scale * 0.97, self.scale * 1.03))
-        presence = np.nan if state.landmarks is None and not due else (
-            state.landmarks.pose_presence if state.landmarks is not None else 0.0)
         xyz = steps.model_xyz(state.landmarks) if state.landmarks is not None else None
         self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence, xyz)
         self.prev = state
-
-    def _carry(self, state):
-        """A frame between model runs: the Kalman prediction carries it (no update); its row is
-        replaced by the interpolation between the model frames around it once the next one is
-        fused (``_fill_pending``). The next model frame looks back to the last fused one."""
-        state.xy = np.clip(state.pred, -0.5, self._limit)
-        state.conf = 0.5 * self.prev.conf
-        self.pending.append(len(self.frames))
-        self._append(state.number, state.xy.copy(), state.conf.copy(), state.keyed.copy(),
-                     np.nan, None)
-
-    def _fill_pending(self, xy, conf):
-        """Rows carried since the last model frame: the linear interpolation between it and
-        this frame's fused joints xy (16, 2), confidence the lower of the two."""
-        if not self.pending:
-            return
-        a, k = self.pending[0] - 1, len(self.frames)
-        for row in self.pending:
-            t = (row - a) / (k - a)
-            self.xy[row] = (1.0 - t) * self.xy[a] + t * xy
-            self.confidence[row] = np.minimum(self.confidence[a], conf)
-        self.pending = []
 
     def _typicals(self, state):
         """Each part's typical D: the first match's, then a running mean of the confident

@@ -41,7 +41,6 @@ CROP_PAD = 0.35
 # a frame's crop side stays within this factor of the last good crop's; while the person is
 # lost, the crop grows by REFIND_GROWTH per frame around where it was last held
 CROP_CHANGE = 1.3
-CROP_RULE = "reach"
 REFIND_GROWTH = 0.25
 REFIND_MAX_LOST = 4
 # a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
@@ -51,6 +50,10 @@ OUT_OF_GATE = 0.02
 # reliability is below RELIABLE (or there is no landmark)
 BLOCKS_EVERYWHERE = True
 RELIABLE = 0.5
+# a landmark further than OUTVOTE torso lengths (plus the motion) from the prediction, where a
+# block match of reliability >= OUTVOTE_BLOCK lies less than half as far, is outvoted
+OUTVOTE = 0.25
+OUTVOTE_BLOCK = 0.5
 # the landmark cue's weight against the block cue's (each times its reliability)
 LANDMARK_WEIGHT = 1.0
 BLOCK_WEIGHT = 0.3
@@ -217,10 +220,18 @@ def fuse_joint(pred, cue_l, rel_l, cue_b, rel_b, torso, motion=0.0):
     a cue further than the gate (GATE torso lengths + motion) from the prediction keeps only
     OUT_OF_GATE of its weight, so one wrong cue cannot drag the joint away; when every cue is
     out of the gate, a reliable landmark (above 1/2) is still taken (the model does not drift:
-    a fast limb), else the prediction, with low confidence.
+    a fast limb), else the prediction, with low confidence. A landmark that jumped away from
+    both the prediction and a good block match that agree with each other is outvoted
+    (OUTVOTE): two cues of three.
     Returns (xy (2,), confidence in [0, 1]).
     """
     gate = GATE * torso + motion
+    if (np.all(np.isfinite(cue_l)) and np.all(np.isfinite(cue_b)) and rel_b >= OUTVOTE_BLOCK):
+        d_l = float(np.hypot(*(cue_l - pred)))
+        d_b = float(np.hypot(*(cue_b - pred)))
+        if d_l > OUTVOTE * torso + motion and d_b < 0.5 * d_l:
+            # two of three: the block match and the prediction agree, the landmark jumped
+            rel_l = rel_l * OUT_OF_GATE
     cues, weights, rels, inside = [], [], [], []
     for cue, rel, k in ((cue_l, rel_l, LANDMARK_WEIGHT), (cue_b, rel_b, BLOCK_WEIGHT)):
         if cue is None or not np.all(np.isfinite(cue)) or rel * k <= 0:
