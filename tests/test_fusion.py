@@ -424,3 +424,22 @@ def test_follows_the_marked_person_past_a_nearer_larger_one(landmark_model, tmp_
     assert np.all(np.hypot(*(tracks.xy[:, trunk] - truth[:, trunk]).transpose(2, 0, 1))
                   < 0.2 * torso)
     assert _pck20(tracks.xy, truth) >= 0.85
+
+
+def test_a_model_that_persists_wins_back_a_close_choice(rng):
+    # random mirroring (overruled on about half the frames) earns the model nothing
+    np.testing.assert_allclose(sides.overrule_cost([0.5, 0.0]), sides.MODEL_PREFERENCE)
+    full = sides.MODEL_PREFERENCE + sides.PERSISTENT_PREFERENCE
+    np.testing.assert_allclose(sides.overrule_cost([1.0, 0.8]),
+                               [full, sides.MODEL_PREFERENCE + 0.5 * sides.PERSISTENT_PREFERENCE])
+    lm = _landmarks(rng)
+    d = JointDefinitions()
+    cand = {f: d.apply(lm[sides.permutation(f)])
+            for f in ((False, False), (True, False), (False, True), (True, True))}
+    # legs crossing: the prediction sits a little nearer the swapped labelling of the legs
+    pred = cand[(False, False)].copy()
+    lower = sides.GROUPS[1][1]
+    pred[lower] = 0.45 * cand[(False, False)][lower] + 0.55 * cand[(False, True)][lower]
+    assert sides.choose_flips(cand, pred, 100.0)[0][1] is True
+    # after many frames of overruling the model, its labelling wins the close call
+    assert sides.choose_flips(cand, pred, 100.0, overruled=[0.0, 1.0])[0][1] is False

@@ -128,6 +128,8 @@ class FusedRun:
         self.definitions = JointDefinitions()
         self.prev = FrameState(self.first, xy.copy(), xy=xy.copy(), conf=np.ones(len(JOINTS)))
         self.lost = 0
+        self.overruled = np.zeros(len(sides.GROUPS))  # share of recent frames each group
+        #                                               overruled the model's labelling
         self.held = xy.copy()   # each joint where it was last held with confidence
         self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
         lm = self._run_model(image, self.good_crop)
@@ -182,13 +184,16 @@ class FusedRun:
         lm = self._run_model(image, state.crop)
         presence = lm.pose_presence   # recorded whether or not the answer is taken
         flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
-                                                   self._appearance(work, offset), prev.xy)
+                                                   self._appearance(work, offset), prev.xy,
+                                                   self.overruled)
         limbs = [JOINT_INDEX[n] for n in steps.LIMB_LANDMARK]
         far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
                   np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
         # a lost body is looked for ever wider around where it was last held
         if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
             state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
+            # overruled share <- (1 - rate) share + rate [flipped]
+            self.overruled += sides.OVERRULED_RATE * (np.array(flips, float) - self.overruled)
             # the crop the landmarks' own body implies, for the next frames
             self.good_crop = steps.crop_for(cue)
             refound = self.lost > 0

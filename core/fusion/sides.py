@@ -9,7 +9,8 @@ landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
 - appearance, where continuity leaves the choice close: the morph-block difference D of the
   group's limb blocks, placed on the joints, against their frame-one colour models (each side's
   own templates), relative to its typical D;
-- the model's own labelling, a small preference that only breaks ties.
+- the model's own labelling, a small preference that only breaks ties, growing where the
+  model has kept saying the opposite of the tracker for many frames (``overrule_cost``).
 """
 
 import numpy as np
@@ -32,6 +33,9 @@ CONTINUITY_CAP = 1.0       # torso lengths: beyond this a joint counts as this f
 CONTINUITY_SCALE = 0.25    # torso lengths: the distance that costs 1
 APPEARANCE_WEIGHT = 0.5    # cost per unit of relative D
 MODEL_PREFERENCE = 0.05    # cost of overruling the model's own labelling
+PERSISTENT_PREFERENCE = 6.0  # and its growth when the model persists (``overrule_cost``)
+PERSISTENT_FROM = 0.6
+OVERRULED_RATE = 1.0 / 15.0  # the running share's update rate per frame
 
 
 def permutation(flips):
@@ -63,16 +67,31 @@ def continuity_cost(joints, pred, torso, prev=None, weights=None):
     return float(np.sum(w * (d / CONTINUITY_SCALE) ** 2))
 
 
-def choose_flips(candidates, pred, torso, appearance=None, prev=None):
+def overrule_cost(overruled):
+    """Extra cost (n_groups,) of overruling the model's labelling, from each group's running
+    share of recent frames on which it was overruled (``overruled`` (n_groups,) in [0, 1]):
+    MODEL_PREFERENCE, growing by up to PERSISTENT_PREFERENCE as that share rises from
+    PERSISTENT_FROM to 1. A model that mirrors at random is overruled on about half the frames
+    and gains nothing; one that keeps saying the opposite of the tracker for many frames (the
+    tracker swapped the legs when they crossed) wins back the next close choice."""
+    share = np.clip((np.asarray(overruled, np.float64) - PERSISTENT_FROM)
+                    / (1.0 - PERSISTENT_FROM), 0.0, 1.0)
+    return MODEL_PREFERENCE + PERSISTENT_PREFERENCE * share
+
+
+def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=None):
     """Pick each group's labelling.
 
     candidates: {flips tuple: (16, 2) joints under that labelling}, at least the labellings
     that swap one group alone and none (each group's flip is chosen on its own joints);
     pred: (16, 2) the prediction; torso: px; appearance: None or callable(joints (16, 2),
     group joints list) -> relative D (float, 1 = typical); prev: None or (16, 2) the previous
-    frame's joints (``continuity_cost``). Returns (flips tuple of bool, costs (n_groups, 2)).
+    frame's joints (``continuity_cost``); overruled: None or (n_groups,) the running share of
+    frames each group's labelling overruled the model (``overrule_cost``).
+    Returns (flips tuple of bool, costs (n_groups, 2)).
     """
     costs = np.zeros((len(GROUPS), 2))
+    extra = overrule_cost(np.zeros(len(GROUPS)) if overruled is None else overruled)
     for g, (_idx, group) in enumerate(GROUPS):
         for flip in (False, True):
             key = tuple(flip if k == g else False for k in range(len(GROUPS)))
@@ -80,7 +99,7 @@ def choose_flips(candidates, pred, torso, appearance=None, prev=None):
             cost = continuity_cost(joints[group], pred[group], torso,
                                    None if prev is None else prev[group], CONTINUITY_WEIGHTS)
             if flip:
-                cost += MODEL_PREFERENCE
+                cost += extra[g]
             costs[g, int(flip)] = cost
         if appearance is not None and abs(costs[g, 1] - costs[g, 0]) < AMBIGUOUS:
             for flip in (False, True):

@@ -158,15 +158,17 @@ def relabel(lm, perm):
                    presence=lm.presence[perm], world=lm.world[perm])
 
 
-def read_landmarks(lm, definitions, pred, appearance=None, prev=None):
+def read_landmarks(lm, definitions, pred, appearance=None, prev=None, overruled=None):
     """The landmark cue from the model's answer lm (Landmarks): choose each side group's
-    labelling (``sides.choose_flips``; prev: the previous frame's joints or None), our joints
-    through the learned definitions.
+    labelling (``sides.choose_flips``; prev: the previous frame's joints or None; overruled:
+    the running share of frames each group overruled the model), our joints through the
+    learned definitions.
     Returns (flips, relabelled Landmarks, cue (16, 2), reliability (16,))."""
     candidates = {}
     for flips in ((False, False), (True, False), (False, True), (True, True)):
         candidates[flips] = definitions.apply(lm.xy[sides.permutation(flips)])
-    flips, _costs = sides.choose_flips(candidates, pred, torso_of(pred), appearance, prev)
+    flips, _costs = sides.choose_flips(candidates, pred, torso_of(pred), appearance, prev,
+                                       overruled)
     lm = relabel(lm, sides.permutation(flips))
     return flips, lm, candidates[flips], landmark_reliability(lm)
 
