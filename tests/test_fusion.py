@@ -430,7 +430,8 @@ def test_a_model_that_persists_wins_back_a_close_choice(rng):
     # random mirroring (overruled on about half the frames) earns the model nothing
     np.testing.assert_allclose(sides.overrule_cost([0.5, 0.0]), sides.MODEL_PREFERENCE)
     full = sides.MODEL_PREFERENCE + sides.PERSISTENT_PREFERENCE
-    np.testing.assert_allclose(sides.overrule_cost([1.0, 0.8]),
+    half = sides.PERSISTENT_FROM + 0.5 * (1.0 - sides.PERSISTENT_FROM)
+    np.testing.assert_allclose(sides.overrule_cost([1.0, half]),
                                [full, sides.MODEL_PREFERENCE + 0.5 * sides.PERSISTENT_PREFERENCE])
     lm = _landmarks(rng)
     d = JointDefinitions()

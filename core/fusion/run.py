@@ -213,9 +213,8 @@ class FusedRun:
                 if not np.all(np.isfinite(starts[j])):
                     a = ANCHOR.get(j)
                     starts[j] = pred[j] if a is None else xy[a] + (pred[j] - pred[a])
-            wanted = [j for j in stage if j not in fixed
-                      and (steps.BLOCKS_EVERYWHERE or state.rel_l[j] < steps.RELIABLE)]
-            found = steps.measure_stage(self.parts, work, offset, xy, starts, wanted, self.scale)
+            found = steps.measure_stage(self.parts, work, offset, xy, starts,
+                                        [j for j in stage if j not in fixed], self.scale)
             for j in stage:
                 if j in fixed:
                     xy[j], state.conf[j], state.keyed[j] = fixed[j], 1.0, True

@@ -33,8 +33,8 @@ CONTINUITY_CAP = 1.0       # torso lengths: beyond this a joint counts as this f
 CONTINUITY_SCALE = 0.25    # torso lengths: the distance that costs 1
 APPEARANCE_WEIGHT = 0.5    # cost per unit of relative D
 MODEL_PREFERENCE = 0.05    # cost of overruling the model's own labelling
-PERSISTENT_PREFERENCE = 6.0  # and its growth when the model persists (``overrule_cost``)
-PERSISTENT_FROM = 0.6
+PERSISTENT_PREFERENCE = 30.0 # and its growth when the model persists (``overrule_cost``)
+PERSISTENT_FROM = 0.75
 OVERRULED_RATE = 1.0 / 15.0  # the running share's update rate per frame
 
 

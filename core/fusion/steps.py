@@ -46,10 +46,6 @@ REFIND_MAX_LOST = 4
 # a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
 GATE = 0.6
 OUT_OF_GATE = 0.02
-# the blocks are matched for every joint (BLOCKS_EVERYWHERE) or only where the landmark's
-# reliability is below RELIABLE (or there is no landmark)
-BLOCKS_EVERYWHERE = True
-RELIABLE = 0.5
 # a landmark further than OUTVOTE torso lengths (plus the motion) from the prediction, where a
 # block match of reliability >= OUTVOTE_BLOCK lies less than half as far, is outvoted
 OUTVOTE = 0.25
