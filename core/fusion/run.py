@@ -36,14 +36,13 @@ KEY_SPREAD = 10
 @dataclass
 class PartModel:
     """One part's block: its colour model, frame-one length and width (px), width ratio, whether
-    the width follows the length, the typical D of its reliable matches, the current width."""
+    the width follows the length, the typical D of its reliable matches."""
     model: BlockModel
     length: float
     width: float
     width_ratio: float
     follows_length: bool
     typical_d: float = None
-    width_now: float = None
 
 
 class FusedRun:
@@ -115,7 +114,7 @@ class FusedRun:
             self.parts[t] = PartModel(BlockModel(shape, template, anchor_share=0.5,
                                                  zero_mean_share=0.3),
                                       length=marked, width=width, width_ratio=part.width_ratio,
-                                      follows_length=part.width_follows_length, width_now=width)
+                                      follows_length=part.width_follows_length)
         # the chest's bone from the pelvis
         self.longest[JOINT_INDEX["chest"]] = max(
             float(np.hypot(*(xy[steps.CHEST] - xy[steps.PELVIS]))),
@@ -162,7 +161,7 @@ class FusedRun:
                 a = ANCHOR[j]
                 d = joints[j] - joints[a]
                 length = max(float(np.hypot(*d)), 1e-3)
-                width = part.width_ratio * length if part.follows_length else part.width_now
+                width = part.width_ratio * length if part.follows_length else part.width
                 sample = sample_block(work, joints[a] - offset, float(np.arctan2(d[1], d[0])),
                                       length, width, part.model.shape)
                 ds.append(part.model.difference(sample[None])[0] / part.typical_d)
@@ -177,7 +176,7 @@ class FusedRun:
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         motion = np.hypot(*(pred - prev.xy).T)
         refound = False
-        # the model runs on every frame (frames carried by the prediction alone between runs
+        # the model runs on every frame (carrying frames between runs by the prediction alone
         # scored clearly worse on the bench)
         state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
                                      self.lost)
@@ -210,9 +209,8 @@ class FusedRun:
             # a cue of their own, not the landmark's echo
             starts = np.full((len(JOINTS), 2), np.nan)
             for j in stage:
-                if not np.all(np.isfinite(starts[j])):
-                    a = ANCHOR.get(j)
-                    starts[j] = pred[j] if a is None else xy[a] + (pred[j] - pred[a])
+                a = ANCHOR.get(j)
+                starts[j] = pred[j] if a is None else xy[a] + (pred[j] - pred[a])
             found = steps.measure_stage(self.parts, work, offset, xy, starts,
                                         [j for j in stage if j not in fixed], self.scale)
             for j in stage:

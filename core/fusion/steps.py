@@ -303,7 +303,7 @@ def adapt_blocks(parts, work, offset, state, rate, min_conf=0.6):
         d = state.xy[j] - state.xy[a]
         length = max(float(np.hypot(*d)), 1e-3)
         theta = float(np.arctan2(d[1], d[0]))
-        width = part.width_ratio * length if part.follows_length else part.width_now
+        width = part.width_ratio * length if part.follows_length else part.width
         sample = sample_block(work, state.xy[a] - offset, theta, length, width, part.model.shape)
         if state.keyed[j]:
             part.model.reset_adapted(sample)
