@@ -26,6 +26,9 @@ without a jump. A keyed part's block there is authoritative (its adapted templat
 prior's reference, and, where the tracker had lost it, its frame-one template).
 
 Frames are streamed from ``source.frames(first, last)``; only the joint positions are kept.
+
+``make_run`` / ``track_clip(detector=...)`` choose between this tracker ("off") and the fused
+tracker with the learned landmark model ("on", the default; ``core.fusion``).
 """
 
 import statistics
