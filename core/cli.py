@@ -1,13 +1,15 @@
 """``python -m core COMMAND ...``: the command line of the core (no Blender needed).
 
     track CLIP --markers M.json --out tracks.json [--frames A:B] [--keyframes K.json]
+          [--detector on|off]
     solve tracks.json --out skeleton.json [--focal-mm F --sensor-mm S | --focal-px F] [--height H]
           [--bvh out.bvh]
-    run CLIP --markers M.json --out-dir D [--frames A:B] [the camera options of solve]
-                                               track + solve
+    run CLIP --markers M.json --out-dir D [--frames A:B] [--detector on|off]
+        [the camera options of solve]          track + solve
     demo --out-dir D                           the main job on the built-in sample clip
     batch FOLDER --out-dir D [--workers N | --scheduler tcp://HOST:8786] ...
                                                every clip of a folder (core/cli_batch.py)
+    model fetch                                fetch the landmark model once (core.landmarks)
 
 Every option and output path is checked before any work: bad input exits 2 with one line on
 stderr naming the problem, and writes no output file. A command that worked ends with a short
@@ -39,7 +41,7 @@ def track_command(args):
     source, markers, first, last, keyframes = open_track_inputs(args.clip, args.markers, frames,
                                                                 args.keyframes)
     tracks = track_clip(source, markers, first=first, last=last, keyframes=keyframes,
-                        progress=StderrProgress("track"))
+                        progress=StderrProgress("track"), detector=args.detector)
     write_tracks(args.out, tracks)
     print_summary("track", [args.out], tracks)
 
@@ -49,6 +51,12 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"vidmocap: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def add_detector_argument(parser):
+    parser.add_argument("--detector", choices=("on", "off"), default="on",
+                        help="on: fuse the landmark model with the paper's tracker (needs "
+                             "`python -m core model fetch` once); off: the paper's tracker alone")
 
 
 def build_parser():
@@ -61,6 +69,7 @@ def build_parser():
     p.add_argument("--out", required=True, help="tracks.json to write")
     p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)
     p.add_argument("--keyframes", help="corrections on later frames (marker sets, any joints)")
+    add_detector_argument(p)
     p.set_defaults(handler=track_command)
 
     from . import cli_solve
@@ -69,6 +78,8 @@ def build_parser():
     cli_demo.add_parsers(sub)
     from . import cli_batch
     cli_batch.add_parsers(sub)
+    from . import cli_model
+    cli_model.add_parsers(sub)
     return parser
 
 

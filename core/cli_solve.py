@@ -114,7 +114,8 @@ def run_command(args):
     source, markers, first, last, _keys = open_track_inputs(args.clip, args.markers, frames)
     # the key triangle of the solve is the markers' own (frame one of the tracks is the markers)
     check_key_triangle(markers.xy[KEY_INDEX], markers.frame)
-    tracks = track_clip(source, markers, first=first, last=last, progress=StderrProgress("track"))
+    tracks = track_clip(source, markers, first=first, last=last, progress=StderrProgress("track"),
+                        detector=args.detector)
     check_tracks(tracks)
     skeleton = solve_tracks(tracks, camera, args)
     # every file after the whole work succeeded: a failed solve leaves no tracks.json behind
@@ -137,6 +138,8 @@ def add_parsers(sub):
     p.add_argument("clip", help=CLIP_HELP)
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
     p.add_argument("--out-dir", required=True, help="folder for tracks.json, skeleton.json, .bvh")
+    from .cli import add_detector_argument
+    add_detector_argument(p)
     add_camera_arguments(p)
     p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)
     p.set_defaults(handler=run_command)
