@@ -60,6 +60,9 @@ def setup():
         bpy.ops.vidmocap.add_joint_markers()
         markers = read_markers(os.path.join(CASE, "markers.json"))
         clip_data.place_markers(clip, markers.frame, markers.xy)
+        # Build Skeleton is under test, not the tracker: the paper's tracker needs no model file
+        # (the chroot does not share the user's model cache)
+        clip.vidmocap.use_detector = False
         result["track"] = sorted(bpy.ops.vidmocap.track_joints())
     clip.vidmocap.estimate_focal = True
     result["before"] = file_state()
