@@ -5,13 +5,25 @@ import statistics
 import cv2
 import numpy as np
 
-LABELS = {"vidmocap": "vidmocap (ours)", "lk": "OpenCV pyramidal LK",
-          "blender-default": "Blender default", "blender-tuned": "Blender tuned"}
+LABELS = {"vidmocap": "vidmocap (ours, detector on)",
+          "vidmocap-off": "vidmocap, detector off (the paper's tracker)",
+          "model-alone": "landmark model alone", "mediapipe": "MediaPipe Pose 0.10.21",
+          "lk": "OpenCV pyramidal LK", "blender-default": "Blender default",
+          "blender-tuned": "Blender tuned"}
+SHORT = {"vidmocap": "ours on", "vidmocap-off": "ours off", "model-alone": "model alone",
+         "mediapipe": "MediaPipe", "lk": "LK", "blender-default": "Blender default",
+         "blender-tuned": "Blender tuned"}
+OURS = ("vidmocap", "vidmocap-off")
 ANCHORS = ("lk", "blender-default", "blender-tuned")
-TARGET_PCK20 = 0.90
-TARGET_MARGIN = 0.10
-TARGET_LOST = 0.03
-TARGET_FPS = 30.0
+NO_16 = ("mediapipe",)  # methods scored on the 14 shared joints only
+# issue 12's targets
+TARGET_PCK20 = 0.95
+TARGET_WORST = 0.85
+TARGET_LOST = 0.02
+TARGET_ABOVE_MEDIAPIPE = 0.05
+TARGET_REAL = {"real-goalkeeper": 0.65}
+TARGET_FPS = 15.0
+TARGET_FPS_RATIO = 0.8
 TARGET_SIZE = (960, 540)
 FLAT_FRAMES = 5  # memory is flat if 4x the frames costs less than this many extra decoded frames
 TARGET_3D = {"gt-2d": {"mpjpe_mm": 50.0, "pa_mpjpe_mm": 35.0}, "tracked": {"mpjpe_mm": 90.0}}
@@ -52,39 +64,97 @@ def _versions():
     return ", ".join(parts)
 
 
+def is_render(case):
+    """A rendered case (it has 3D truth); the others are real footage."""
+    return case.true_xyz is not None
+
+
+def _cell(row, joints, key):
+    """row's metric ``key`` on 16 joints (its own keys) or 14 (row["j14"]); None where the
+    method is not scored on 16."""
+    if joints == 16:
+        return None if row["method"] in NO_16 else row.get(key)
+    return row["j14"].get(key)
+
+
 def _table_2d(cases, rows):
     lines = ["| clip | frames, size, torso | method | pck10 | pck20 | lost | mean_err | "
-             "pck20 visible / occluded | fps (tracking only): wall / CPU |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "pck20 visible / occluded | pck20 / lost on 14 | fps (tracking only): wall / CPU |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     by_case = {c.name: c for c in cases}
     for row in rows:
         case = by_case[row["case"]]
         size = f"{len(case.frames)}, {case.image_size[0]}x{case.image_size[1]}, {row['torso_px']:.0f} px"
         split = f"{_num(row.get('pck20_visible'), 3)} / {_num(row.get('pck20_occluded'), 3)}"
         name = LABELS[row["method"]]
-        if row["method"] == "vidmocap":
+        if row["method"] in OURS:
             name = f"**{name}**"
-        lines.append(f"| {case.name} | {size} | {name} | {row['pck10']:.3f} | {row['pck20']:.3f} | "
-                     f"{row['lost']:.3f} | {row['mean_err']:.3f} | {split} | {row['fps']:.1f} / "
+        cells = [_num(_cell(row, 16, k), 3) for k in ("pck10", "pck20", "lost", "mean_err")]
+        if row["method"] in NO_16:
+            split = "-"
+        lines.append(f"| {case.name} | {size} | {name} | " + " | ".join(cells) + f" | {split} | "
+                     f"{row['j14']['pck20']:.3f} / {row['j14']['lost']:.3f} | {row['fps']:.1f} / "
                      f"{row['fps_cpu']:.1f} |")
     return lines
 
 
-def _averages(rows, methods):
-    lines = ["| method | pck10 | pck20 | lost | mean_err | fps wall / CPU (mean over clips) |",
-             "|---|---|---|---|---|---|"]
-    for method in methods:
-        mine = [r for r in rows if r["method"] == method]
-        mean = {k: statistics.fmean(r[k] for r in mine) for k in ("pck10", "pck20", "lost",
-                                                                 "mean_err", "fps", "fps_cpu")}
-        lines.append(f"| {LABELS[method]} | {mean['pck10']:.3f} | {mean['pck20']:.3f} | "
-                     f"{mean['lost']:.3f} | {mean['mean_err']:.3f} | {mean['fps']:.1f} / "
-                     f"{mean['fps_cpu']:.1f} |")
+def _compact(cases, rows, joints):
+    """One row per clip, one "pck20 / lost" column per method, on 16 or 14 joints."""
+    methods = [m for m in dict.fromkeys(r["method"] for r in rows)
+               if joints == 14 or m not in NO_16]
+    if not methods:
+        return ["No method of this run is scored on 16 joints."]
+    by = {(r["case"], r["method"]): r for r in rows}
+    lines = ["| clip | " + " | ".join(SHORT[m] for m in methods) + " |",
+             "|---|" + "---|" * len(methods)]
+    for group, label in ((True, "render"), (False, "real")):
+        mine = [c for c in cases if is_render(c) == group]
+        for case in mine:
+            cells = []
+            for m in methods:
+                r = by.get((case.name, m))
+                cells.append("-" if r is None else
+                             f"{_cell(r, joints, 'pck20'):.3f} / {_cell(r, joints, 'lost'):.3f}")
+            lines.append(f"| {case.name} | " + " | ".join(cells) + " |")
+        if mine:
+            cells = []
+            for m in methods:
+                got = [by[(c.name, m)] for c in mine if (c.name, m) in by]
+                cells.append("-" if not got else
+                             f"**{statistics.fmean(_cell(r, joints, 'pck20') for r in got):.3f} / "
+                             f"{statistics.fmean(_cell(r, joints, 'lost') for r in got):.3f}**")
+            lines.append(f"| **mean over the {len(mine)} {label} case(s)** | " + " | ".join(cells)
+                         + " |")
     return lines
 
 
-def _per_joint(rows):
-    ours = [r for r in rows if r["method"] == "vidmocap"]
+def _averages(cases, rows, methods):
+    lines = ["| cases | method | pck20 / lost on 16 | pck20 / lost on 14 | pck10 | mean_err | "
+             "fps wall / CPU (mean over clips) |", "|---|---|---|---|---|---|---|"]
+    render = {c.name for c in cases if is_render(c)}
+    for group, label in ((True, "render"), (False, "real")):
+        for method in methods:
+            mine = [r for r in rows if r["method"] == method and (r["case"] in render) == group]
+            if not mine:
+                continue
+
+            def mean(joints, key):
+                values = [_cell(r, joints, key) for r in mine]
+                return None if None in values else statistics.fmean(values)
+            on16 = (f"{mean(16, 'pck20'):.3f} / {mean(16, 'lost'):.3f}"
+                    if method not in NO_16 else "-")
+            fps = statistics.fmean(r["fps"] for r in mine)
+            fps_cpu = statistics.fmean(r["fps_cpu"] for r in mine)
+            lines.append(f"| {label} ({len(mine)}) | {LABELS[method]} | {on16} | "
+                         f"{mean(14, 'pck20'):.3f} / {mean(14, 'lost'):.3f} | "
+                         f"{_num(mean(16, 'pck10') if method not in NO_16 else mean(14, 'pck10'), 3)} | "
+                         f"{_num(mean(16, 'mean_err') if method not in NO_16 else mean(14, 'mean_err'), 3)} | "
+                         f"{fps:.1f} / {fps_cpu:.1f} |")
+    return lines
+
+
+def _per_joint(rows, ours):
+    ours = [r for r in rows if r["method"] == ours]
     if not ours:
         return ["Our tracker was not run."]
     joints = list(dict.fromkeys(j for r in ours for j in r["pck20_per_joint"]))
@@ -105,56 +175,104 @@ def best_anchors(cases, rows):
     return best
 
 
-def _targets(cases, rows, memory):
-    ours = {r["case"]: r for r in rows if r["method"] == "vidmocap"}
+BENCH_FIVE = ("walk", "run-side", "wave", "cmu-walk", "real-goalkeeper")
+
+
+def _best_anchor_table(cases, rows, ours):
+    mine = {r["case"]: r for r in rows if r["method"] == ours}
     best = best_anchors(cases, rows)
-    lines = []
-    if best:
-        lines += ["| clip | best anchor | its pck20 | ours pck20 | ours - best |", "|---|---|---|---|---|"]
-        for name, row in best.items():
-            mine = ours.get(name)
-            lines.append(f"| {name} | {LABELS[row['method']]} | {row['pck20']:.3f} | "
-                         f"{_num(mine['pck20'] if mine else None, 3)} | "
-                         f"{_num(mine['pck20'] - row['pck20'] if mine else None, 3)} |")
-        ours_mean = statistics.fmean(r["pck20"] for r in ours.values()) if ours else None
-        lines.append(f"| **average** | | {statistics.fmean(r['pck20'] for r in best.values()):.3f} | "
-                     f"{_num(ours_mean, 3)} | |")
-        lines.append("")
+    if not best or not mine:
+        return []
+    lines = [f"Best of Blender's tracker and LK per clip against {LABELS[ours]} (16 joints):", "",
+             "| clip | best anchor | its pck20 | ours pck20 | ours - best |", "|---|---|---|---|---|"]
+    for name, row in best.items():
+        m = mine.get(name)
+        lines.append(f"| {name} | {LABELS[row['method']]} | {row['pck20']:.3f} | "
+                     f"{_num(m['pck20'] if m else None, 3)} | "
+                     f"{_num(m['pck20'] - row['pck20'] if m else None, 3)} |")
+    lines.append(f"| **average** | | {statistics.fmean(r['pck20'] for r in best.values()):.3f} | "
+                 f"{_num(statistics.fmean(r['pck20'] for r in mine.values()), 3)} | |")
+    return lines + [""]
+
+
+def _targets(cases, rows, memory, speed, method):
+    """Issue 12's numbers to reach, judged on one of our methods' rows of this run."""
+    ours = {r["case"]: r for r in rows if r["method"] == method}
     if not ours:
-        return lines + ["Our tracker was not run (--methods without vidmocap): no targets judged."]
-    pck20 = statistics.fmean(r["pck20"] for r in ours.values())
-    lost = statistics.fmean(r["lost"] for r in ours.values())
-    worst_lost = max(ours.values(), key=lambda r: r["lost"])
-    lines += ["| target | measured | |", "|---|---|---|",
-              f"| pck20 >= {TARGET_PCK20:.2f} on average over the clips | {pck20:.3f} | "
-              f"{_met(pck20 >= TARGET_PCK20)} |"]
-    if best and set(best) <= set(ours):
-        best_mean = statistics.fmean(r["pck20"] for r in best.values())
-        per_clip = all(ours[n]["pck20"] >= best[n]["pck20"] + TARGET_MARGIN for n in best)
-        lines.append(f"| pck20 >= best anchor + {TARGET_MARGIN:.2f} (average of the per-clip best "
-                     f"anchors: {best_mean:.3f}) | {pck20:.3f} (margin {pck20 - best_mean:+.3f}; "
-                     f"on every clip: {'yes' if per_clip else 'no'}) | "
-                     f"{_met(pck20 >= best_mean + TARGET_MARGIN)} |")
-    lines.append(f"| lost <= {TARGET_LOST:.2f} (average; worst clip {worst_lost['case']} "
-                 f"{worst_lost['lost']:.3f}) | {lost:.3f} | {_met(lost <= TARGET_LOST)} |")
-    sized = [c.name for c in cases if tuple(c.image_size) == TARGET_SIZE and c.name in ours]
-    if sized:
-        slowest = min((ours[n] for n in sized), key=lambda r: r["fps"])
-        lines.append(f"| >= {TARGET_FPS:.0f} fps on one core on every {TARGET_SIZE[0]}x"
-                     f"{TARGET_SIZE[1]} clip (slowest: {slowest['case']}) | {slowest['fps']:.1f} | "
-                     f"{_met(slowest['fps'] >= TARGET_FPS)} |")
-    default = {r["case"]: r for r in rows if r["method"] == "blender-default"}
-    shared = [n for n in ours if n in default]
-    if shared:
-        slower = [n for n in shared if ours[n]["fps"] < default[n]["fps"]]
-        ratio = min(ours[n]["fps"] / default[n]["fps"] for n in shared)
-        lines.append(f"| not slower than Blender default on the same clip | lowest ratio ours / "
-                     f"Blender default {ratio:.2f}; slower on: {', '.join(slower) or 'none'} | "
-                     f"{_met(not slower)} |")
+        return [f"{LABELS[method]} was not run: no targets judged."]
+    render = [c.name for c in cases if is_render(c) and c.name in ours]
+    lines = ["| target | measured | |", "|---|---|---|"]
+    if render:
+        pck20 = statistics.fmean(ours[n]["pck20"] for n in render)
+        lost = statistics.fmean(ours[n]["lost"] for n in render)
+        worst = min(render, key=lambda n: ours[n]["pck20"])
+        lines += [f"| pck20 >= {TARGET_PCK20:.2f} on average over the {len(render)} render cases "
+                  f"(16 joints) | {pck20:.3f} | {_met(pck20 >= TARGET_PCK20)} |",
+                  f"| no render case under {TARGET_WORST:.2f} | worst {worst} "
+                  f"{ours[worst]['pck20']:.3f} | {_met(ours[worst]['pck20'] >= TARGET_WORST)} |",
+                  f"| lost <= {TARGET_LOST:.2f} on average over the render cases | {lost:.3f} | "
+                  f"{_met(lost <= TARGET_LOST)} |"]
+    mediapipe = {r["case"]: r for r in rows if r["method"] == "mediapipe"}
+    for group, label in ((True, "render"), (False, "real")):
+        shared = [c.name for c in cases if c.name in ours and c.name in mediapipe
+                  and is_render(c) == group]
+        if not shared:
+            continue
+        margin = statistics.fmean(ours[n]["j14"]["pck20"] - mediapipe[n]["j14"]["pck20"]
+                                  for n in shared)
+        below = [n for n in shared if ours[n]["j14"]["pck20"] < mediapipe[n]["j14"]["pck20"]]
+        lines.append(f"| above MediaPipe by >= {TARGET_ABOVE_MEDIAPIPE:.2f} pck20 on the 14 shared "
+                     f"joints on average over the {len(shared)} {label} case(s), and not below it "
+                     f"on any | margin {margin:+.3f}; below on: {', '.join(below) or 'none'} | "
+                     f"{_met(margin >= TARGET_ABOVE_MEDIAPIPE and not below)} |")
+    for name, target in TARGET_REAL.items():
+        if name in ours:
+            lines.append(f"| {name} pck20 >= {target:.2f} | {ours[name]['pck20']:.3f} | "
+                         f"{_met(ours[name]['pck20'] >= target)} |")
+    five = [n for n in BENCH_FIVE if n in ours]
+    if method == "vidmocap-off" and five:
+        lines.append(f"| detector off: no worse than main on the five first bench clips (main's own "
+                     f"page has its numbers) | mean pck20 over {', '.join(five)}: "
+                     f"{statistics.fmean(ours[n]['pck20'] for n in five):.3f} | compare |")
+    timed = [r for r in speed if r["method"] == method]
+    if timed:
+        slowest = min(timed, key=lambda r: r["fps"])
+        lines.append(f"| `python -m core track` as a whole process, one core, >= {TARGET_FPS:.0f} fps "
+                     f"on every {TARGET_SIZE[0]}x{TARGET_SIZE[1]} case (slowest: {slowest['case']}) "
+                     f"| {slowest['fps']:.1f} | {_met(slowest['fps'] >= TARGET_FPS)} |")
+        theirs = {r["case"]: r for r in speed if r["method"] == "mediapipe"}
+        pairs = [(r, theirs[r["case"]]) for r in timed if r["case"] in theirs]
+        if pairs:
+            ratios = [a["fps"] / b["fps"] for a, b in pairs]
+            lines.append(f"| >= {TARGET_FPS_RATIO:.1f}x MediaPipe's own pipeline pinned the same way, "
+                         f"same run (lowest ratio over {len(pairs)} cases; mean {statistics.fmean(ratios):.2f}) "
+                         f"| {min(ratios):.2f} | {_met(min(ratios) >= TARGET_FPS_RATIO)} |")
     if memory:
         small, large, extra, limit, flat = memory_flatness(memory)
         lines.append(f"| memory flat in clip length (peak growth {small['frames']} -> "
                      f"{large['frames']} frames < {limit:.1f} MiB) | {extra:+.1f} MiB | {_met(flat)} |")
+    return lines
+
+
+def _speed(speed, context):
+    if context.get("skip_speed"):
+        return ["Skipped (--skip-speed)."]
+    if not speed:
+        return [f"No {TARGET_SIZE[0]}x{TARGET_SIZE[1]} case in this run, or no timed method."]
+    methods = list(dict.fromkeys(r["method"] for r in speed))
+    by = {(r["case"], r["method"]): r for r in speed}
+    names = list(dict.fromkeys(r["case"] for r in speed))
+    ratio_of = [m for m in OURS if m in methods] if "mediapipe" in methods else []
+    lines = ["| clip (frames) | " + " | ".join(f"{SHORT[m]} fps" for m in methods)
+             + "".join(f" | {SHORT[m]} / MediaPipe" for m in ratio_of) + " |",
+             "|---|" + "---|" * (len(methods) + len(ratio_of))]
+    for name in names:
+        cells = [_num(by[(name, m)]["fps"], 1) if (name, m) in by else "-" for m in methods]
+        for m in ratio_of:
+            a, b = by.get((name, m)), by.get((name, "mediapipe"))
+            cells.append(_num(a["fps"] / b["fps"], 2) if a and b else "-")
+        frames = next(r["frames"] for r in speed if r["case"] == name)
+        lines.append(f"| {name} ({frames}) | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -169,7 +287,7 @@ def memory_flatness(memory):
 
 def _memory(memory, context):
     if not memory:
-        return ["Not measured in this run (it needs the vidmocap method and the clip "
+        return ["Not measured in this run (it needs our tracker and the clip "
                 f"{context['memory_clip']!r})."]
     lines = [f"Our tracker streams the first N frames of a longer clip made from "
              f"{context['memory_clip']} played forwards and backwards (a temporary mp4v movie "
@@ -292,10 +410,23 @@ def _table_feet(rows_feet):
     return lines
 
 
-def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet=()):
+def _load_note(context):
+    """The load averages (1, 5, 15 min) at the start and the end, flagged when the machine was busy."""
+    start, end = context["load_before"], context["load_after"]
+    busy = max(start[0], end[0]) > 0.5 * context["nproc"]
+    return (f"load average (1, 5, 15 min) {start[0]:.2f}, {start[1]:.2f}, {start[2]:.2f} at the "
+            f"start, {end[0]:.2f}, {end[1]:.2f}, {end[2]:.2f} at the end"
+            + ("; **the machine was busy with other work: frames per second are low and "
+               "comparable only within this run**" if busy else
+               " (frames per second are only comparable on a quiet machine)"))
+
+
+def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet=(),
+           rows_speed=()):
     """The whole page as Markdown text (rows_retarget: benchmarks.retarget.run_retarget's;
-    rows_feet: run.foot_contact_rows')."""
+    rows_feet: run.foot_contact_rows'; rows_speed: run.measure_speed's)."""
     methods = list(dict.fromkeys(r["method"] for r in rows))
+    ours = context.get("ours") or "vidmocap"
     checked = "checked against ../shared/bench/score.py on every file of this run: all agree " \
         "within score.py's rounding" if context["score_py"] else \
         "NOT checked against score.py (../shared/bench/score.py was not found)"
@@ -305,9 +436,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         f"- Command: `{context['command']}`",
         f"- Date: {context['started']:%Y-%m-%d %H:%M} UTC to {context['finished']:%H:%M} UTC",
         f"- Machine: {context['nproc']} CPUs ({context['cpu_model']}); every measurement pinned to "
-        f"CPU {context['cpu']}; load average {context['load_before'][0]:.2f} at the start, "
-        f"{context['load_after'][0]:.2f} at the end (frames per second are only comparable on a "
-        "quiet machine)",
+        f"CPU {context['cpu']}; {_load_note(context)}",
         f"- Software: {_versions()}",
         f"- Scores: core.metrics, {checked}.", "",
         "## How it is measured", "",
@@ -315,8 +444,28 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "to the clip's last frame. Metrics as in ../shared/bench/README.md, over frames 2..N and "
         "the joints gt.json scores: torso = median true neck-to-pelvis length; pck10 / pck20 = "
         "share of joint-frames within 0.1 / 0.2 torso; lost = share more than 0.5 torso off; "
-        "mean_err = mean error / torso, each capped at 2.", "",
-        "- **vidmocap (ours)**: `core.tracker.track_clip` with its default options.",
+        "mean_err = mean error / torso, each capped at 2. Every method is scored on the case's "
+        "scored joints (16; real-goalkeeper's gt.json scores 13) and on the 14 MediaPipe maps "
+        "(all but head_top and chest), both checked against score.py (the 14 through a copy of "
+        "gt.json listing them in `scored_joints`). Render cases (3D truth) and real footage are "
+        "averaged apart.", "",
+        "- **vidmocap (ours, detector on)**: `core.tracker.track_clip(..., detector=\"on\")`, "
+        "the paper's tracker fused with the BlazePose landmark model, default options.",
+        "- **vidmocap, detector off**: `track_clip(..., detector=\"off\")`, the paper's tracker "
+        "alone (Kalman + morph-blocks).",
+        "- **landmark model alone** (`benchmarks/anchors_model.py`): the BlazePose GHUM full "
+        "landmark model (core.landmarks, OpenCV DNN) on a crop turned to the body's axis from the "
+        "previous frame's alignment points (MediaPipe's rule), started from the frame-one "
+        "markers; each joint's offset from its landmark fixed on frame one in the body's frame "
+        "(scaled by the torso); the left/right labelling nearest the previous frame. No Kalman, "
+        "no blocks, no re-detection.",
+        f"- **MediaPipe Pose {context.get('mediapipe_version', '0.10.21')}** "
+        "(`benchmarks/anchors_mediapipe.py`, in a venv of its own): the legacy "
+        "`mp.solutions.pose` solution, model_complexity=1, video mode, default confidences; it "
+        "picks the person itself (it gets no markers). Its 12 limb joints are its landmarks, "
+        "neck and pelvis core.landmarks' stand-ins (the shoulders' centre raised by a fifth of "
+        "the trunk, the hips' centre); a frame without a person counts as lost. Scored on 14 "
+        "joints only.",
         "- **OpenCV pyramidal LK**: `cv2.calcOpticalFlowPyrLK`, 21x21 window, 3 levels, 30 "
         "iterations / 0.01 px, forward-backward check (round trip within 1 px, as OpenCV's "
         "lk_track.py sample); a failed point keeps its last position with confidence 0.",
@@ -336,14 +485,31 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "give the same tracks). The anchors' clocks run over the whole clip even after their "
         "points are lost, and a lost point costs them nothing: a point tracker that gives up "
         "early looks faster.", "",
-        "## 2D tracking, per clip and method", ""]
+        "## pck20 / lost per clip, 16 joints", ""]
+    lines += _compact(cases, rows, 16)
+    lines += ["", "## pck20 / lost per clip, the 14 joints MediaPipe maps", ""]
+    lines += _compact(cases, rows, 14)
+    lines += ["", "## Averages, render cases and real footage apart", ""]
+    lines += _averages(cases, rows, methods)
+    for method in [m for m in OURS if m in methods]:
+        lines += ["", f"## Targets (issue 12): {LABELS[method]}", ""]
+        lines += _targets(cases, rows, memory if method == ours else [], rows_speed, method)
+    lines += ["", "## Speed: whole processes on one core", "",
+              f"Every {TARGET_SIZE[0]}x{TARGET_SIZE[1]} case, one process after the other per "
+              "case, each pinned to the same CPU (os.sched_setaffinity) with OpenCV "
+              "(OPENCV_FOR_THREADS_NUM, and MediaPipe's cv2.setNumThreads) and OpenMP/BLAS at one "
+              "thread: `python -m core track CLIP --markers ... --out ... --detector on|off` "
+              "(start-up, model loading, decoding and writing included) and MediaPipe's pipeline "
+              "(benchmarks/mediapipe_pose.py --stream in its venv: start-up, decoding and the pose "
+              "solution). fps = (frames - 1) / the process's wall time.", ""]
+    lines += _speed(rows_speed, context)
+    lines += ["", "## 2D tracking, per clip and method, in full", ""]
     lines += _table_2d(cases, rows)
-    lines += ["", "## Averages over the clips", ""]
-    lines += _averages(rows, methods)
-    lines += ["", "## Our tracker's pck20 per joint (scored joints only)", ""]
-    lines += _per_joint(rows)
-    lines += ["", "## Targets (issue 2)", ""]
-    lines += _targets(cases, rows, memory)
+    anchor_lines = _best_anchor_table(cases, rows, ours)
+    if anchor_lines:
+        lines += ["", "## Against Blender's tracker and LK", ""] + anchor_lines
+    lines += ["", f"## {LABELS.get(ours, ours)}: pck20 per joint (scored joints only)", ""]
+    lines += _per_joint(rows, ours)
     lines += ["", "## Memory against clip length", ""]
     lines += _memory(memory, context)
     lines += ["", "## 3D reconstruction (issue 3; `benchmarks/reconstruction.py`)", "",

@@ -1,25 +1,40 @@
 """The tracker's benchmark: our tracker against the anchors a user would pick instead.
 
-    python benchmarks/run.py [--clips ../shared/bench/clips] [--out docs/benchmark.md]
-                             [--methods vidmocap,lk,blender-default,blender-tuned] [--skip-3d]
-                             [--only NAME,...] [--work DIR] [--cpu N] [--memory-clip NAME]
+    python benchmarks/run.py [--clips ../shared/bench/clips] [--extra DIR] [--no-made-cases]
+                             [--out docs/benchmark.md] [--methods vidmocap,vidmocap-off,...]
+                             [--skip-3d] [--only NAME,...] [--work DIR] [--cpu N]
+                             [--mediapipe-venv DIR] [--memory-clip NAME] [--skip-speed]
                              [--bvh ../shared/bench/bvh] [--skip-retarget]
 
-For every case folder (clip.mp4 or frames/, markers.json, gt.json) it runs each method from the
-same frame-one markers in its own process pinned to one CPU (benchmarks/worker.py), writes the
-tracks to WORK/CASE/METHOD.tracks.json, scores them with core.metrics and with the reference
-../shared/bench/score.py, and stops with an error if the two disagree beyond score.py's rounding.
-It also writes WORK/CASE/gt.tracks.json (tracks made from gt.json) for the 3D rows "from
-ground-truth 2D", runs benchmarks/reconstruction.py's run_3d when that module exists (unless
---skip-3d), runs benchmarks/retarget.py's run_retarget on the clips it has a BVH source for
-(walk, run-side; unless --skip-retarget), measures our tracker's memory against clip length,
-and writes the page --out (generated; never edit it by hand).
+Methods: vidmocap (our tracker, the landmark model fused with the paper's tracker), vidmocap-off
+(the paper's tracker alone, ``detector="off"``), model-alone (benchmarks/anchors_model.py: the
+landmark model on our crop, no fusion), mediapipe (MediaPipe Pose 0.10.21 in a venv of its own,
+benchmarks/anchors_mediapipe.py, made once in --mediapipe-venv, default WORK/venv-mediapipe), lk,
+blender-default, blender-tuned. Default: all of them.
+
+Cases: every case folder of --clips, of each --extra folder, and the project-made cases
+(benchmarks/made_cases.py: a clip with two people, the marked one not the largest), written once
+into WORK/made-cases (never into the repository; --no-made-cases leaves them out).
+
+For every case it runs each method from the same frame-one markers in its own process pinned to one
+CPU (benchmarks/worker.py), writes the tracks to WORK/CASE/METHOD.tracks.json, scores them with
+core.metrics on the case's scored joints (16) and on the 14 MediaPipe maps (no head_top, no chest;
+``SHARED_JOINTS``), checks both against the reference ../shared/bench/score.py (the 14 through a
+copy of gt.json in WORK/CASE/joints14/ whose ``scored_joints`` lists them), and stops with an error
+if they disagree beyond score.py's rounding. Speed: `python -m core track` as a whole process (and
+MediaPipe's whole pipeline, streaming the clip) pinned to one CPU, on every 960x540 case (unless
+--skip-speed). It also writes WORK/CASE/gt.tracks.json (tracks made from gt.json) for the 3D rows
+"from ground-truth 2D", runs benchmarks/reconstruction.py's run_3d when that module exists
+(unless --skip-3d), runs benchmarks/retarget.py's run_retarget on the clips it has a BVH source
+for (walk, run-side; unless --skip-retarget), measures our tracker's memory against clip length,
+writes every row to WORK/results.json and the page --out (generated; never edit it by hand).
 
 The 3D hook: ``benchmarks.reconstruction.run_3d(case_dir, tracks_path, gt_tracks_path, out_dir)``
 returns a list of row dicts {"variant", "source" ("gt-2d" or "tracked"), "mpjpe_mm",
 "pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm", "bone_spread_mm", ...}; a row that names the
 skeleton.json it scored under "skeleton" is re-scored here with core.metrics and score.py, and
-the run stops if they disagree with the row. Extra numeric keys become extra columns.
+the run stops if they disagree with the row. Extra numeric keys become extra columns. The
+"tracked" rows use our tracker's tracks (vidmocap, else vidmocap-off).
 """
 
 import argparse
@@ -32,6 +47,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -45,9 +61,12 @@ from benchmarks.sources import write_ping_pong_clip  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
 from core.formats import read_skeleton, read_tracks, write_tracks  # noqa: E402
 from core.metrics import normalised_errors, score_2d, score_3d  # noqa: E402
-from core.skeleton import JOINTS  # noqa: E402
+from core.skeleton import JOINT_INDEX, JOINTS  # noqa: E402
+from benchmarks.anchors_mediapipe import SHARED_JOINTS  # noqa: E402
 
-METHODS = ("vidmocap", "lk", "blender-default", "blender-tuned")
+METHODS = ("vidmocap", "vidmocap-off", "model-alone", "mediapipe", "lk", "blender-default",
+           "blender-tuned")
+OURS = ("vidmocap", "vidmocap-off")
 SCORE_PY = os.path.join(os.path.dirname(REPO), "shared", "bench", "score.py")
 MEMORY_FRAMES = (120, 240, 480)
 
@@ -105,18 +124,46 @@ def run_worker(args, cpu):
         os.unlink(result_path)
 
 
-def score_method(case, method, work, cpu, score_py):
-    """Track one case with one method; returns a row dict (metrics, fps, timings, paths)."""
+def shared_scored(case):
+    """The case's scored joint indices among SHARED_JOINTS (the 14 MediaPipe maps)."""
+    return [j for j in case.scored if JOINTS[j] in SHARED_JOINTS]
+
+
+def subset_case_dir(case, work, joints):
+    """A folder WORK/CASE/joints14 holding a copy of the case's gt.json whose ``scored_joints``
+    lists ``joints`` (indices), so score.py scores that subset the way core.metrics does."""
+    folder = os.path.join(work, case.name, f"joints{len(joints)}")
+    path = os.path.join(folder, "gt.json")
+    if not os.path.exists(path):
+        os.makedirs(folder, exist_ok=True)
+        with open(os.path.join(case.folder, "gt.json"), encoding="utf-8") as f:
+            gt = json.load(f)
+        gt["scored_joints"] = [JOINTS[j] for j in joints]
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(gt, f)
+    return folder
+
+
+def score_method(case, method, work, cpu, score_py, venv=None):
+    """Track one case with one method; returns a row dict (metrics on the case's scored joints,
+    "j14": the metrics on the 14 shared joints, fps, timings, paths)."""
     tracks_path = os.path.join(work, case.name, f"{method}.tracks.json")
-    result = run_worker(["track", case.folder, method, tracks_path], cpu)
+    extra = ["--venv", venv] if method == "mediapipe" else []
+    result = run_worker(["track", case.folder, method, tracks_path, *extra], cpu)
     tracks = read_tracks(tracks_path)
-    ours = score_2d(prediction_xy(tracks, case), case.true_xy, case.visible, case.scored)
+    pred = prediction_xy(tracks, case)
+    ours = score_2d(pred, case.true_xy, case.visible, case.scored)
+    shared = shared_scored(case)
+    ours14 = score_2d(pred, case.true_xy, case.visible, shared)
     if score_py:
         check_agreement(ours, run_score_py(score_py, case.folder, tracks_path),
                         f"{case.name}/{method}")
-    return dict(ours, case=case.name, method=method, tracks=tracks_path, **{
+        check_agreement(ours14, run_score_py(score_py, subset_case_dir(case, work, shared),
+                                             tracks_path), f"{case.name}/{method} (14 joints)")
+    return dict(ours, case=case.name, method=method, tracks=tracks_path, j14=ours14, **{
         k: result[k] for k in ("fps", "fps_cpu", "wall_seconds", "cpu_seconds", "frames_tracked",
-                               "decode_seconds", "cold_seconds") if k in result},
+                               "decode_seconds", "cold_seconds", "frames_without_person")
+        if k in result},
         pck20_per_joint=per_joint_pck20(tracks, case))
 
 
@@ -157,15 +204,83 @@ def run_3d(case, tracks_path, gt_tracks_path, work, score_py):
     return [dict(row, case=case.name) for row in score_3d_rows(case, rows, score_py)]
 
 
-def measure_memory(case, work, cpu):
+def measure_memory(case, work, cpu, detector="on"):
     """Our tracker's peak memory growth on the first N frames of a ping-pong clip, for each N."""
     clip = os.path.join(work, f"{case.name}-ping-pong.mp4")
     write_ping_pong_clip(case.clip_path, clip, max(MEMORY_FRAMES))
     markers = os.path.join(case.folder, "markers.json")
     try:
-        return [run_worker(["memory", clip, markers, str(n)], cpu) for n in MEMORY_FRAMES]
+        return [run_worker(["memory", clip, markers, str(n), "--detector", detector], cpu)
+                for n in MEMORY_FRAMES]
     finally:
         os.unlink(clip)
+
+
+def _pinned(cpu):
+    """preexec_fn: the child process on CPU ``cpu`` only."""
+    return lambda: os.sched_setaffinity(0, {cpu})
+
+
+def cli_has_detector():
+    """Whether this branch's `python -m core track` takes --detector."""
+    done = subprocess.run([sys.executable, "-m", "core", "track", "--help"], cwd=REPO,
+                          capture_output=True, text=True, check=False)
+    return "--detector" in done.stdout
+
+
+def whole_process(command, cpu, env):
+    """(wall seconds, CPU seconds) of one whole process pinned to ``cpu``; VidmocapError on failure."""
+    import resource
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, check=False,
+                          preexec_fn=_pinned(cpu))
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        tail = "\n".join(done.stderr.strip().splitlines()[-3:])
+        raise VidmocapError(f"{' '.join(command[:5])} failed (exit {done.returncode}): {tail}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def measure_speed(cases, methods, work, cpu, venv):
+    """Whole-process speed on every case of TARGET_SIZE: `python -m core track` (detector on and
+    off, as ``methods`` has them) and MediaPipe's pipeline streaming the same clip, one after the
+    other per case, each pinned to ``cpu`` with OpenCV and every thread pool at one thread.
+    Rows {"case", "method", "frames", "wall_seconds", "cpu_seconds", "fps"}: fps = (frames after
+    the first) / the process's wall time (start-up, model loading and decoding included)."""
+    env = dict(os.environ, OPENCV_FOR_THREADS_NUM="1", OMP_NUM_THREADS="1",
+               OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+               PYTHONPATH=REPO + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    detector_flag = cli_has_detector()
+    rows = []
+    for case in cases:
+        if tuple(case.image_size) != page.TARGET_SIZE:
+            continue
+        out = os.path.join(work, case.name, "speed.tracks.json")
+        markers = os.path.join(case.folder, "markers.json")
+        for method in methods:
+            if method in OURS:
+                detector = "off" if method == "vidmocap-off" else "on"
+                if not detector_flag and detector == "on":
+                    continue
+                flag = ["--detector", detector] if detector_flag else []
+                command = [sys.executable, "-m", "core", "track", case.clip_path, "--markers",
+                           markers, "--out", out, *flag]
+            elif method == "mediapipe":
+                from benchmarks.anchors_mediapipe import SCRIPT, venv_python
+                command = [venv_python(venv), SCRIPT, case.clip_path,
+                           os.path.join(work, case.name, "speed.mediapipe.json"), "--cpu",
+                           str(cpu), "--stream"]
+            else:
+                continue
+            print(f"benchmark: speed: {case.name}: {method}", file=sys.stderr, flush=True)
+            wall, cpu_seconds = whole_process(command, cpu, env)
+            frames = len(case.frames)
+            rows.append({"case": case.name, "method": method, "frames": frames,
+                         "wall_seconds": wall, "cpu_seconds": cpu_seconds,
+                         "fps": (frames - 1) / wall})
+    return rows
 
 
 def run_retargeting(case, bvh_dir, work):
@@ -246,7 +361,15 @@ def parse_args(argv):
                         help="the BVH sources of the clips, for the retargeting rows")
     parser.add_argument("--skip-retarget", action="store_true")
     parser.add_argument("--memory-clip", default="walk",
-                        help="the case whose clip the memory runs use (needs the vidmocap method)")
+                        help="the case whose clip the memory runs use (needs our tracker)")
+    parser.add_argument("--extra", action="append", default=[],
+                        help="another folder of case folders (repeatable)")
+    parser.add_argument("--no-made-cases", action="store_true",
+                        help="leave out the project-made cases (benchmarks/made_cases.py)")
+    parser.add_argument("--mediapipe-venv",
+                        help="the venv MediaPipe runs in (default: WORK/venv-mediapipe; made once)")
+    parser.add_argument("--skip-speed", action="store_true",
+                        help="no whole-process speed rows")
     args = parser.parse_args(argv)
     args.methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     unknown = [m for m in args.methods if m not in METHODS]
@@ -258,18 +381,30 @@ def parse_args(argv):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
-    work = args.work or tempfile.mkdtemp(prefix="vidmocap-bench-")
+    work = os.path.abspath(args.work or tempfile.mkdtemp(prefix="vidmocap-bench-"))
+    os.makedirs(work, exist_ok=True)
+    venv = os.path.abspath(args.mediapipe_venv or os.path.join(work, "venv-mediapipe"))
     score_py = SCORE_PY if os.path.isfile(SCORE_PY) else None
     started = datetime.datetime.now(datetime.timezone.utc)
     load_before = os.getloadavg()
     folders = find_cases(args.clips)
+    for extra in args.extra:
+        folders += find_cases(extra)
+    if not args.no_made_cases:
+        from benchmarks import made_cases
+        folders += made_cases.make_all(os.path.join(work, "made-cases"),
+                                       log=lambda m: print(f"benchmark: {m}", file=sys.stderr))
     if args.only:
         wanted = {name.strip() for name in args.only.split(",")}
         folders = [f for f in folders if os.path.basename(f) in wanted]
         if not folders:
             raise VidmocapError(f"{args.clips}: no case named {args.only}")
     cases = [load_case(folder) for folder in folders]
-    rows, rows_3d, rows_retarget, rows_feet, memory = [], [], [], [], []
+    if "mediapipe" in args.methods:
+        from benchmarks.anchors_mediapipe import ensure_venv
+        ensure_venv(venv, log=lambda m: print(f"benchmark: {m}", file=sys.stderr, flush=True))
+    ours_method = next((m for m in OURS if m in args.methods), None)
+    rows, rows_3d, rows_retarget, rows_feet, memory, speed = [], [], [], [], [], []
     retarget_bvh = os.path.isdir(args.bvh) and not args.skip_retarget
     for case in cases:
         os.makedirs(os.path.join(work, case.name), exist_ok=True)
@@ -277,22 +412,25 @@ def main(argv=None):
         write_tracks(gt_tracks_path, tracks_from_ground_truth(case))
         for method in args.methods:
             print(f"benchmark: {case.name}: {method}", file=sys.stderr, flush=True)
-            rows.append(score_method(case, method, work, args.cpu, score_py))
+            rows.append(score_method(case, method, work, args.cpu, score_py, venv))
         has_reconstruction = importlib.util.find_spec("benchmarks.reconstruction") is not None
         if not args.skip_3d and has_reconstruction and case.true_xyz is not None:
             print(f"benchmark: {case.name}: 3D", file=sys.stderr, flush=True)
-            tracks_path = (os.path.join(work, case.name, "vidmocap.tracks.json")
-                           if "vidmocap" in args.methods else None)
+            tracks_path = (os.path.join(work, case.name, f"{ours_method}.tracks.json")
+                           if ours_method else None)
             rows_3d.extend(run_3d(case, tracks_path, gt_tracks_path, work, score_py))
             rows_feet.extend(foot_contact_rows(case, rows_3d))
         if retarget_bvh:
             print(f"benchmark: {case.name}: retargeting", file=sys.stderr, flush=True)
             rows_retarget.extend(run_retargeting(case, args.bvh, work))
-    if "vidmocap" in args.methods:
+    if ours_method:
         memory_case = next((c for c in cases if c.name == args.memory_clip), None)
         if memory_case is not None:
             print(f"benchmark: memory on {memory_case.name}", file=sys.stderr, flush=True)
-            memory = measure_memory(memory_case, work, args.cpu)
+            memory = measure_memory(memory_case, work, args.cpu,
+                                    "off" if ours_method == "vidmocap-off" else "on")
+    if not args.skip_speed:
+        speed = measure_speed(cases, args.methods, work, args.cpu, venv)
     context = {
         "command": "python benchmarks/run.py" + "".join(" " + shlex.quote(a) for a in argv),
         "started": started, "finished": datetime.datetime.now(datetime.timezone.utc),
@@ -301,10 +439,14 @@ def main(argv=None):
         "score_py": score_py, "work": work, "skip_3d": args.skip_3d,
         "has_reconstruction": importlib.util.find_spec("benchmarks.reconstruction") is not None,
         "memory_clip": args.memory_clip, "skip_retarget": args.skip_retarget,
-        "bvh_dir": args.bvh if os.path.isdir(args.bvh) else None,
+        "bvh_dir": args.bvh if os.path.isdir(args.bvh) else None, "ours": ours_method,
+        "skip_speed": args.skip_speed, "mediapipe_version": "0.10.21",
     }
+    with open(os.path.join(work, "results.json"), "w", encoding="utf-8") as f:
+        json.dump({"rows": rows, "speed": speed, "memory": memory,
+                   "command": context["command"]}, f, default=str)
     text = page.render(cases, rows, rows_3d, memory, context, rows_retarget=rows_retarget,
-                       rows_feet=rows_feet)
+                       rows_feet=rows_feet, rows_speed=speed)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w", encoding="utf-8") as f:
         f.write(text)

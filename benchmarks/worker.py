@@ -1,10 +1,11 @@
 """One benchmark measurement in its own process, pinned to one CPU (run.py starts it).
 
-    python -m benchmarks.worker track CASE_DIR METHOD TRACKS_OUT RESULT_OUT --cpu N
-    python -m benchmarks.worker memory CLIP MARKERS FRAMES RESULT_OUT --cpu N
+    python -m benchmarks.worker track CASE_DIR METHOD TRACKS_OUT RESULT_OUT --cpu N [--venv DIR]
+    python -m benchmarks.worker memory CLIP MARKERS FRAMES RESULT_OUT --cpu N [--detector on|off]
 
-``track`` runs METHOD (vidmocap, lk, blender-default, blender-tuned) on a case from its frame-one
-markers, writes the tracks and a JSON result {"frames_tracked", "tracking_seconds", "fps", ...}.
+``track`` runs METHOD (vidmocap = our tracker with the landmark model, vidmocap-off = the paper's
+tracker alone, model-alone, mediapipe (in the venv DIR), lk, blender-default, blender-tuned) on a
+case from its frame-one markers, writes the tracks and a JSON result {"frames_tracked", "fps", ...}.
 ``memory`` runs our tracker streaming the first FRAMES frames of CLIP with the real reader and
 reports the process's peak resident memory growth during tracking (Linux VmHWM, reset through
 /proc/self/clear_refs just before tracking) and the tracemalloc peak (Python and numpy memory).
@@ -36,16 +37,34 @@ def _status_kib(field):
     raise RuntimeError(f"/proc/self/status has no {field}")
 
 
-def run_track(case_dir, method, tracks_out):
+def detector_tracker(detector):
+    """core.tracker.track_clip with ``detector`` ("on" / "off") bound; VidmocapError where this
+    branch's tracker has no detector (the paper's tracker alone is then what "off" means)."""
+    import functools
+    import inspect
+
+    from core.errors import VidmocapError
+    from core.tracker import track_clip
+    if "detector" in inspect.signature(track_clip).parameters:
+        return functools.partial(track_clip, detector=detector)
+    if detector == "off":
+        return track_clip
+    raise VidmocapError("core.tracker.track_clip has no detector here: run vidmocap-off, or merge "
+                        "the fused tracker")
+
+
+def run_track(case_dir, method, tracks_out, venv=None):
     from benchmarks.cases import load_case
     from benchmarks.sources import DecodedClip
     from core.formats import write_tracks
 
     case = load_case(case_dir)
     result = {"method": method, "case": case.name}
-    if method in ("vidmocap", "lk"):
-        if method == "vidmocap":
-            from core.tracker import track_clip as tracker
+    if method in ("vidmocap", "vidmocap-off", "model-alone", "lk"):
+        if method in ("vidmocap", "vidmocap-off"):
+            tracker = detector_tracker("off" if method == "vidmocap-off" else "on")
+        elif method == "model-alone":
+            from benchmarks.anchors_model import track_model_alone as tracker
         else:
             from benchmarks.anchors_lk import track_lk as tracker
         source = DecodedClip(case.clip_path)
@@ -57,10 +76,19 @@ def run_track(case_dir, method, tracks_out):
     elif method in ("blender-default", "blender-tuned"):
         from benchmarks.anchors_blender import track_blender
         tracks, timings = track_blender(case.clip_path, case.markers, method.split("-")[1])
+    elif method == "mediapipe":
+        from benchmarks.anchors_mediapipe import track_mediapipe
+        tracks, timings = track_mediapipe(case.clip_path, case.fps, os.sched_getaffinity(0).pop(),
+                                          venv)
     else:
         raise SystemExit(f"unknown method {method!r}")
     result.update(timings)
-    write_tracks(tracks_out, tracks)
+    if method == "mediapipe":
+        from benchmarks.anchors_mediapipe import tracks_document
+        from core.formats import write_json
+        write_json(tracks_out, tracks_document(tracks))
+    else:
+        write_tracks(tracks_out, tracks)
     # frames tracked: every frame after the marked one; fps = frames / seconds
     frames_tracked = len(tracks.frames) - 1
     result.update(frames_tracked=frames_tracked,
@@ -69,14 +97,14 @@ def run_track(case_dir, method, tracks_out):
     return result
 
 
-def run_memory(clip, markers_path, frame_count):
+def run_memory(clip, markers_path, frame_count, detector="on"):
     import resource
     import tracemalloc
 
     from core.formats import read_markers
-    from core.tracker import track_clip
     from core.video import open_video
 
+    track_clip = detector_tracker(detector)
     source = open_video(clip)
     markers = read_markers(markers_path)
     rss_before = _status_kib("VmRSS")
@@ -92,15 +120,25 @@ def run_memory(clip, markers_path, frame_count):
             "tracemalloc_peak_kib": traced_peak / 1024}
 
 
+def _option(argv, name, default=None):
+    """(value of ``name`` in argv or default, argv without the option and its value)."""
+    if name not in argv:
+        return default, argv
+    i = argv.index(name)
+    return argv[i + 1], argv[:i] + argv[i + 2:]
+
+
 def main(argv):
-    cpu = int(argv[argv.index("--cpu") + 1])
-    args = [a for i, a in enumerate(argv) if a != "--cpu" and (i == 0 or argv[i - 1] != "--cpu")]
+    cpu, args = _option(argv, "--cpu")
+    venv, args = _option(args, "--venv")
+    detector, args = _option(args, "--detector", "on")
+    cpu = int(cpu)
     _one_core(cpu)
     if args[0] == "track":
-        result = run_track(args[1], args[2], args[3])
+        result = run_track(args[1], args[2], args[3], venv)
         out = args[4]
     elif args[0] == "memory":
-        result = run_memory(args[1], args[2], int(args[3]))
+        result = run_memory(args[1], args[2], int(args[3]), detector)
         out = args[4]
     else:
         raise SystemExit(__doc__)

@@ -1,0 +1,122 @@
+"""Benchmark cases the project makes itself where the bench's clips cannot ask a question.
+
+    make_all(folder) -> [case folder, ...]       (each made once, then reused)
+
+- ``two-people``: three people, the marked one not the largest. The marked person walks across
+  the room far from the camera; a nearer, larger person walks the other way and passes in front
+  of them mid-clip; a third, between the two in distance, stands and waves. A tracker that follows
+  whoever is largest, or that jumps to the person passing in front, loses the marked one.
+  Rendered with core.synthetic_render's figure and room (the OpenCV renderer of the project's
+  tests), every figure into one depth buffer, so the people hide each other correctly and the
+  ground truth's visibility flags record it. gt.json is the marked person's.
+
+Cases are written into ``folder`` (the benchmark's work folder), never into the repository.
+"""
+
+import json
+import math
+import os
+
+import cv2
+import numpy as np
+
+from core.formats import Markers, write_markers
+from core.skeleton import JOINT_INDEX, JOINTS
+from core.synthetic_camera import look_at_camera, project_camera, world_to_camera
+from core.synthetic_motion import walk_motion, wave_motion
+from core import synthetic_render as render
+
+FRAMES = 90
+FPS = 30.0
+SIZE = (640, 360)
+SEED = 12
+
+
+def _walker(n, start_x, depth_y, direction, seed, height_m):
+    """A walk along world +X (direction +1) or -X (-1), starting at (start_x, depth_y)."""
+    for heading in (90.0, -90.0):
+        xyz = walk_motion(n, fps=FPS, height_m=height_m, start_xy=(start_x, depth_y),
+                          heading_deg=heading, seed=seed)
+        pelvis = xyz[:, JOINT_INDEX["pelvis"]]
+        if np.sign(pelvis[-1, 0] - pelvis[0, 0]) == direction:
+            return xyz
+    raise RuntimeError("walk_motion: no heading walks along X")
+
+
+def two_people_motions():
+    """(marked (F, 16, 3), [others (F, 16, 3) ...], heights) in world metres (Z up)."""
+    marked = _walker(FRAMES, -1.6, 4.0, +1, SEED, 1.70)
+    near = _walker(FRAMES, 1.7, 0.8, -1, SEED + 1, 1.80)
+    waver = wave_motion(FRAMES, fps=FPS, height_m=1.75, arm="left", start_xy=(1.9, 2.4),
+                        heading_deg=20.0, seed=SEED + 2)
+    return marked, [near, waver], [1.70, 1.80, 1.75]
+
+
+def make_two_people(out_dir):
+    """Render the two-people case into ``out_dir`` (clip.mp4, markers.json, gt.json)."""
+    rng = np.random.default_rng(SEED)
+    marked, others, heights = two_people_motions()
+    people = [marked] + others
+    w, h = SIZE
+    camera = look_at_camera((0.0, -4.5, 1.5), (0.0, 3.0, 0.9), focal_px=35.0 / 36.0 * w,
+                            image_size=SIZE)
+    eye = np.array([0.0, -4.5, 1.5])
+    textures = [render._materials(rng) for _ in people]
+    room = render._render_room(camera, rng, wall_distance=12.0, subject_distance=8.5,
+                               clutter_radius=2.0)
+    noise = rng.normal(0.0, 1.0, (h + 32, w + 32, 3)).astype(np.float32)
+    radii = render._joint_radii(heights[0])
+    xyz_cam = np.stack([world_to_camera(frame, camera) for frame in marked])
+    xy = project_camera(xyz_cam, camera)
+    visible = np.zeros((FRAMES, len(JOINTS)), bool)
+    os.makedirs(out_dir, exist_ok=True)
+    partial = os.path.join(out_dir, ".clip.mp4")
+    writer = cv2.VideoWriter(partial, cv2.VideoWriter_fourcc(*"mp4v"), FPS, SIZE)
+    # far people first for the shadows; the depth buffer orders the figures themselves
+    order = sorted(range(len(people)), key=lambda i: -np.linalg.norm(people[i][0, 3] - eye))
+    for k in range(FRAMES):
+        # brightness gain g(t) = 1 + 0.08 sin(2 pi t / 3 s)
+        gain = 1.0 + 0.08 * math.sin(2 * math.pi * k / (FPS * 3.0))
+        image = room * gain
+        zbuf = np.full((h, w), np.inf, dtype=np.float32)
+        for i in order:
+            render._draw_shadow(image, people[i][k], camera, heights[i])
+        for i in order:
+            points = render._part_segments(people[i][k:k + 1], heights[i])
+            points_cam = {name: world_to_camera(p[0], camera) for name, p in points.items()}
+            render._render_figure(image, zbuf, points_cam, camera, textures[i], heights[i], gain)
+        visible[k] = render._visibility(zbuf, xy[k], xyz_cam[k], radii)
+        dy, dx = rng.integers(0, 32, 2)
+        image += 3.0 * noise[dy:dy + h, dx:dx + w]
+        writer.write(np.clip(image + 0.5, 0, 255).astype(np.uint8))
+    writer.release()
+    write_markers(os.path.join(out_dir, "markers.json"),
+                  Markers(image_size=SIZE, frame=1, xy=xy[0]))
+    case = render.SyntheticCase(folder=out_dir, clip_path=os.path.join(out_dir, "clip.mp4"),
+                                markers_path=os.path.join(out_dir, "markers.json"),
+                                gt_path=os.path.join(out_dir, "gt.json"), camera=camera,
+                                frames=np.arange(1, FRAMES + 1, dtype=np.int64), xy=xy,
+                                visible=visible, xyz_cam=xyz_cam, xyz_world=marked,
+                                image_size=SIZE, fps=FPS, cameras=None)
+    gt = render._gt_json(case, FPS, SIZE, "clip.mp4", "two people: the far walker is marked")
+    with open(case.gt_path + ".tmp", "w", encoding="utf-8") as f:
+        json.dump(gt, f, separators=(",", ":"))
+    os.replace(partial, case.clip_path)
+    os.replace(case.gt_path + ".tmp", case.gt_path)
+    return out_dir
+
+
+MADE = {"two-people": make_two_people}
+
+
+def make_all(folder, *, log=None):
+    """Every made case under ``folder``, rendered where it is not there yet; their folders."""
+    out = []
+    for name, make in MADE.items():
+        case_dir = os.path.join(folder, name)
+        if not os.path.exists(os.path.join(case_dir, "gt.json")):
+            if log:
+                log(f"rendering the made case {name} into {case_dir}")
+            make(case_dir)
+        out.append(case_dir)
+    return out
