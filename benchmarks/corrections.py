@@ -1,7 +1,8 @@
 """The correction workflow: how far artist keyframes (from the ground truth) carry the tracker.
 
     python benchmarks/corrections.py [--clips ../shared/bench/clips] [--only NAME,...]
-                                     [--every 30,15] [--rounds 12] [--target 0.95]
+                                     [--every 30,15] [--rounds 12] [--target 0.98]
+                                     [--within 4] [--detector on|off]
                                      [--options '{...}'] [--write DIR] [--cpu N]
 
 For every bench case it simulates two artists, both keying true joints from gt.json:
@@ -12,8 +13,11 @@ For every bench case it simulates two artists, both keying true joints from gt.j
   lengths (the pck20 threshold); until the clip's pck20 reaches ``--target`` or ``--rounds``
   rounds are done. Keys accumulate over the rounds.
 Printed per case: pck20 / lost without keyframes, with the keyframes every N, and the reviewing
-artist's pck20 / lost after each round with the keyed joint count so far, and how many keyed
-joints (and keyed frames) it took to reach the target ("-" when the cap came first).
+artist's pck20 / lost after each round with the keyed joint count so far, how many keyed
+joints (and keyed frames) it took to reach the target ("-" when the cap came first), and the
+pck20 after ``--within`` rounds against the target (issue 12: >= 0.98 within 4 rounds on every
+render case). ``--detector`` picks our tracker: on (fused with the landmark model, the default)
+or off (the paper's tracker alone).
 Scores are ``core.metrics.score_2d`` (the definitions of score.py). --write DIR writes each
 case's final keyframes (the format ``python -m core track --keyframes`` reads) and tracks, so
 score.py and the command line can be checked against the numbers printed here.
@@ -82,11 +86,24 @@ def review_round(case, errors, keys):
     return None
 
 
-def run_case(case, source, options, every, rounds, target):
+def tracker_for(detector):
+    """core.tracker.track_clip with ``detector`` bound (benchmarks.worker.detector_tracker)."""
+    from benchmarks.worker import detector_tracker
+    return detector_tracker(detector)
+
+
+def pck20_within(review, rounds):
+    """pck20 after at most ``rounds`` review rounds (the last row when the review stopped early)."""
+    return review[min(rounds, len(review) - 1)][2]
+
+
+def run_case(case, source, options, every, rounds, target, track_clip=None):
     """One case's rows: {"none": (pck20, lost), "every": {n: (pck20, lost)}, "review": [...],
     "keys": the reviewing artist's final keys}; review rows are (keyed joints, keyed frames,
-    pck20, lost) after each round, round 0 without keyframes."""
-    from core.tracker import track_clip
+    pck20, lost) after each round, round 0 without keyframes. track_clip: the tracker
+    (default: core.tracker.track_clip as it is)."""
+    if track_clip is None:
+        from core.tracker import track_clip
 
     def tracked(keys):
         names = {f: dict(p) for f, p in keys.items()}
@@ -119,19 +136,28 @@ def main(argv=None):
     tracker_cases.add_arguments(parser)
     parser.add_argument("--every", default="30,15", help="keyframe spacings N, comma-separated")
     parser.add_argument("--rounds", type=int, default=12, help="the reviewing artist's cap")
-    parser.add_argument("--target", type=float, default=0.95, help="pck20 the artist aims for")
+    parser.add_argument("--target", type=float, default=0.98, help="pck20 the artist aims for")
+    parser.add_argument("--within", type=int, default=4,
+                        help="report the pck20 reached within this many rounds")
+    parser.add_argument("--detector", choices=("on", "off"), default="on",
+                        help="our tracker with the landmark model (on) or the paper's alone (off)")
     parser.add_argument("--write", help="folder for each case's keyframes and tracks")
     args = parser.parse_args(argv)
     tracker_cases.pin(args)
     import numpy as np
 
+    from core.errors import VidmocapError
     from core.formats import write_json, write_tracks
-    from core.tracker import track_clip
+
+    try:
+        track_clip = tracker_for(args.detector)
+    except VidmocapError as err:
+        parser.exit(2, f"benchmarks/corrections.py: error: {err}\n")
 
     every = [int(n) for n in args.every.split(",") if n.strip()]
     summary = []
     for case, source, options in tracker_cases.selected_cases(args):
-        out = run_case(case, source, options, every, args.rounds, args.target)
+        out = run_case(case, source, options, every, args.rounds, args.target, track_clip)
         p0, l0 = out["none"]
         cells = [f"none {p0:.3f} / {l0:.3f}"]
         cells += [f"every {n}: {p:.3f} / {lo:.3f}" for n, (p, lo) in out["every"].items()]
@@ -144,7 +170,11 @@ def main(argv=None):
               + (f"{k} keyed joints on {f} frames" if reached else
                  f"- (after {len(out['review']) - 1} rounds: {p:.3f} / {lo:.3f}, {k} joints)"),
               flush=True)
-        summary.append([p0, l0] + [v for n in every for v in out["every"][n]] + [p, lo, k])
+        within = pck20_within(out["review"], args.within)
+        print(f"{'':16s} within {args.within} rounds: pck20 {within:.3f} "
+              f"({'met' if within >= args.target else 'not met'})", flush=True)
+        summary.append([p0, l0] + [v for n in every for v in out["every"][n]]
+                       + [within, p, lo, k])
         if args.write:
             folder_out = os.path.join(args.write, case.name)
             os.makedirs(folder_out, exist_ok=True)
@@ -157,8 +187,10 @@ def main(argv=None):
     cells = [f"none {mean[0]:.3f} / {mean[1]:.3f}"]
     cells += [f"every {n}: {mean[2 + 2 * i]:.3f} / {mean[3 + 2 * i]:.3f}"
               for i, n in enumerate(every)]
+    cells.append(f"within {args.within} rounds {mean[-4]:.3f}")
     cells.append(f"review {mean[-3]:.3f} / {mean[-2]:.3f}, {mean[-1]:.1f} keyed joints")
-    print(f"{'mean':16s} " + "   ".join(cells) + f"   (options {args.options})")
+    print(f"{'mean':16s} " + "   ".join(cells)
+          + f"   (detector {args.detector}, options {args.options})")
 
 
 if __name__ == "__main__":

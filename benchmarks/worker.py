@@ -49,8 +49,8 @@ def detector_tracker(detector):
         return functools.partial(track_clip, detector=detector)
     if detector == "off":
         return track_clip
-    raise VidmocapError("core.tracker.track_clip has no detector here: run vidmocap-off, or merge "
-                        "the fused tracker")
+    raise VidmocapError("core.tracker.track_clip has no detector on this branch: only the "
+                        "paper's tracker (detector off) can run")
 
 
 def run_track(case_dir, method, tracks_out, venv=None):

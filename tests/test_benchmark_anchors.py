@@ -1,0 +1,148 @@
+"""The benchmark's issue-12 pieces: the model-alone offsets and labelling, MediaPipe's landmarks as
+tracks (missing frames lost, as score.py counts them), the 14-joint scoring checked against
+score.py, and the made two-people case's geometry."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from benchmarks import anchors_mediapipe, anchors_model, made_cases, run
+from benchmarks.cases import load_case, prediction_xy
+from core.formats import read_tracks
+from core.landmarks import LIMB_LANDMARK, MIRROR
+from core.metrics import score_2d
+from core.skeleton import JOINT_INDEX, JOINTS
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _landmarks(rng):
+    xy = rng.uniform(100.0, 300.0, (39, 2))
+    xy[[11, 12]] = [[180.0, 120.0], [220.0, 120.0]]  # shoulders
+    xy[[23, 24]] = [[185.0, 220.0], [215.0, 220.0]]  # hips
+    return xy
+
+
+def test_offsets_turn_and_scale_with_the_body():
+    rng = np.random.default_rng(3)
+    xy = _landmarks(rng)
+    joints = rng.uniform(100.0, 300.0, (16, 2))
+    offsets = anchors_model.learn_offsets(xy, joints)
+    np.testing.assert_allclose(anchors_model.place_joints(xy, offsets), joints, atol=1e-9)
+    # the body turned by 40 degrees, scaled by 1.5 and moved: the joints follow exactly
+    a = np.radians(40.0)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    moved = 1.5 * xy @ rot.T + [30.0, -12.0]
+    np.testing.assert_allclose(anchors_model.place_joints(moved, offsets),
+                               1.5 * joints @ rot.T + [30.0, -12.0], atol=1e-9)
+
+
+def test_labelling_nearest_the_previous_frame():
+    rng = np.random.default_rng(4)
+    xy = _landmarks(rng)
+    previous = np.zeros((16, 2))
+    for name, k in LIMB_LANDMARK.items():
+        previous[JOINT_INDEX[name]] = xy[k]
+    order, mirrored = anchors_model.nearest_labelling(xy, previous)
+    assert not mirrored and np.array_equal(order, np.arange(39))
+    order, mirrored = anchors_model.nearest_labelling(xy[MIRROR], previous)
+    assert mirrored
+    np.testing.assert_array_equal(xy[MIRROR][order], xy)
+
+
+def _mediapipe_document(n, missing):
+    rng = np.random.default_rng(5)
+    frames = []
+    for k in range(n):
+        points = np.column_stack([rng.uniform(50, 250, (33, 2)), rng.uniform(0, 1, 33)])
+        frames.append(None if k in missing else points.tolist())
+    return {"image_size": [320, 240], "frames": list(range(1, n + 1)), "landmarks": frames}
+
+
+def test_mediapipe_landmarks_as_tracks():
+    document = _mediapipe_document(4, {2})
+    tracks = anchors_mediapipe.tracks_from_landmarks(document, 30.0)
+    assert tracks.xy.shape == (4, 16, 2)
+    wrist = JOINT_INDEX["wrist_l"]
+    np.testing.assert_allclose(tracks.xy[0, wrist], document["landmarks"][0][15][:2])
+    assert np.isnan(tracks.xy[2]).all() and not np.isnan(tracks.xy[[0, 1, 3]]).any()
+    data = anchors_mediapipe.tracks_document(tracks)
+    assert data["joints"]["neck"]["xy"][2] is None
+    assert len(anchors_mediapipe.SHARED_JOINTS) == 14
+    assert "head_top" not in anchors_mediapipe.SHARED_JOINTS
+    assert "chest" not in anchors_mediapipe.SHARED_JOINTS
+
+
+def _tiny_case(folder, n=5):
+    """A case folder: a still figure's gt.json and markers.json, 16 joints, n frames."""
+    rng = np.random.default_rng(6)
+    base = rng.uniform(60.0, 200.0, (16, 2))
+    base[JOINT_INDEX["neck"]], base[JOINT_INDEX["pelvis"]] = (160.0, 80.0), (160.0, 180.0)
+    gt = {"image_size": [320, 240], "fps": 30, "frames": list(range(1, n + 1)),
+          "joints": {name: {"xy": [base[j].tolist()] * n, "visible": [True] * n}
+                     for j, name in enumerate(JOINTS)}}
+    os.makedirs(folder)
+    with open(os.path.join(folder, "gt.json"), "w") as f:
+        json.dump(gt, f)
+    with open(os.path.join(folder, "markers.json"), "w") as f:
+        json.dump({"image_size": [320, 240], "frame": 1,
+                   "joints": {name: base[j].tolist() for j, name in enumerate(JOINTS)}}, f)
+    with open(os.path.join(folder, "clip.mp4"), "wb"):
+        pass
+    return base
+
+
+@pytest.mark.skipif(not os.path.isfile(run.SCORE_PY), reason="needs ../shared/bench/score.py")
+def test_scores_on_14_joints_agree_with_score_py(tmp_path):
+    folder = str(tmp_path / "case")
+    base = _tiny_case(folder)
+    case = load_case(folder)
+    # MediaPipe-like tracks: off by 15 px on the limbs, no person on frame 3, head_top far off
+    tracks = anchors_mediapipe.tracks_from_landmarks(_mediapipe_document(5, {2}), 30.0)
+    tracks.xy[:] = base + [15.0, 0.0]
+    tracks.xy[:, JOINT_INDEX["head_top"]] += 400.0
+    tracks.xy[2] = np.nan
+    path = str(tmp_path / "mediapipe.tracks.json")
+    from core.formats import write_json
+    write_json(path, anchors_mediapipe.tracks_document(tracks))
+    shared = run.shared_scored(case)
+    assert [JOINTS[j] for j in shared] == list(anchors_mediapipe.SHARED_JOINTS)
+    ours = score_2d(prediction_xy(read_tracks(path), case), case.true_xy, case.visible, shared)
+    # 14 joints x 4 frames: frame 3 lost, the others within 0.15 torso
+    assert ours["pck20"] == pytest.approx(0.75) and ours["lost"] == pytest.approx(0.25)
+    subset = run.subset_case_dir(case, str(tmp_path / "work"), shared)
+    run.check_agreement(ours, run.run_score_py(run.SCORE_PY, subset, path), "tiny/14")
+    all16 = score_2d(prediction_xy(read_tracks(path), case), case.true_xy, case.visible,
+                     case.scored)
+    run.check_agreement(all16, run.run_score_py(run.SCORE_PY, folder, path), "tiny/16")
+    assert all16["pck20"] < ours["pck20"]
+
+
+def test_two_people_case_marks_the_smallest_person():
+    marked, others, heights = made_cases.two_people_motions()
+    eye = np.array([0.0, -4.5, 1.5])
+    top, ankle = JOINT_INDEX["head_top"], JOINT_INDEX["ankle_l"]
+
+    def apparent(xyz, height):
+        # apparent size ~ height / distance from the eye
+        return height / np.linalg.norm(xyz[:, JOINT_INDEX["pelvis"]] - eye, axis=1)
+    mine = apparent(marked, heights[0])
+    for person, height in zip(others, heights[1:]):
+        assert (apparent(person, height) > mine).all()
+    assert (marked[:, top, 2] > marked[:, ankle, 2]).all()  # standing, on the floor
+    # the near walker crosses the marked one's line of sight mid-clip
+    near = others[0][:, JOINT_INDEX["pelvis"], 0]
+    far = marked[:, JOINT_INDEX["pelvis"], 0]
+    assert near[0] > far[0] and near[-1] < far[-1]
+
+
+def test_the_detector_option_of_our_tracker():
+    from benchmarks.worker import detector_tracker
+    assert callable(detector_tracker("off"))
+    done = subprocess.run([sys.executable, "benchmarks/corrections.py", "--detector", "sideways"],
+                          cwd=REPO, capture_output=True, text=True)
+    assert done.returncode == 2 and "--detector" in done.stderr
