@@ -146,3 +146,37 @@ def test_the_detector_option_of_our_tracker():
     done = subprocess.run([sys.executable, "benchmarks/corrections.py", "--detector", "sideways"],
                           cwd=REPO, capture_output=True, text=True)
     assert done.returncode == 2 and "--detector" in done.stderr
+
+
+def test_page_judges_issue_12_targets_on_fake_rows():
+    import datetime
+    from types import SimpleNamespace
+
+    from benchmarks import page
+    cases = [SimpleNamespace(name="walk", frames=np.arange(1, 11), image_size=(960, 540),
+                             true_xyz=np.zeros(1)),
+             SimpleNamespace(name="real-goalkeeper", frames=np.arange(1, 11),
+                             image_size=(320, 240), true_xyz=None)]
+    pck = {"vidmocap": 0.97, "vidmocap-off": 0.7, "model-alone": 0.8, "mediapipe": 0.9, "lk": 0.3}
+    rows = []
+    for case in cases:
+        for method, value in pck.items():
+            metrics = {"torso_px": 80.0, "pck10": value / 2, "pck20": value, "lost": 1 - value,
+                       "mean_err": 0.1}
+            rows.append(dict(metrics, case=case.name, method=method, j14=dict(metrics),
+                             fps=20.0, fps_cpu=21.0, pck20_per_joint={"neck": value}))
+    speed = [{"case": "walk", "method": m, "frames": 10, "wall_seconds": 1.0, "cpu_seconds": 1.0,
+              "fps": f} for m, f in (("vidmocap", 16.0), ("vidmocap-off", 40.0),
+                                     ("mediapipe", 18.0))]
+    now = datetime.datetime.now(datetime.timezone.utc)
+    context = {"command": "run.py", "started": now, "finished": now, "load_before": (3, 2, 1),
+               "load_after": (3, 2, 1), "cpu": 1, "nproc": 2, "cpu_model": "x", "score_py": None,
+               "work": "/tmp/w", "skip_3d": True, "has_reconstruction": True,
+               "memory_clip": "walk", "skip_retarget": True, "bvh_dir": None, "ours": "vidmocap"}
+    text = page.render(cases, rows, [], [], context, rows_speed=speed)
+    assert "| walk | 0.970 / 0.030 | 0.700 / 0.300 | 0.800 / 0.200 | 0.300 / 0.700 |" in text
+    assert "above MediaPipe by >= 0.05" in text and "margin +0.070; below on: none" in text
+    assert "| real-goalkeeper pck20 >= 0.65 | 0.970 | **met** |" in text
+    # whole-process speed: 16 fps >= 15, but 16 / 18 = 0.89 of MediaPipe's
+    assert "(slowest: walk) | 16.0 | **met** |" in text
+    assert "| 0.89 | **met** |" in text and "the machine was busy" in text
