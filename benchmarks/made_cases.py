@@ -9,6 +9,13 @@
   Rendered with core.synthetic_render's figure and room (the OpenCV renderer of the project's
   tests), every figure into one depth buffer, so the people hide each other correctly and the
   ground truth's visibility flags record it. gt.json is the marked person's.
+- ``bend-over``: a person bends over to scoop from the floor and stands up again, twice (the hips
+  flex to 70 degrees, the spine 25 more, the knees give, the arms hang and reach); the trunk is
+  near-horizontal at the bottom.
+- ``arms-raised``: a person raises both arms above the head and lowers them again, twice.
+  The last two are held-out-like motions the bench's renders lack; procedural motions
+  (core.synthetic_motion's forward kinematics, constant bone lengths) rendered by
+  ``core.synthetic_render.render_case``.
 
 Cases are written into ``folder`` (the benchmark's work folder), never into the repository.
 """
@@ -23,7 +30,9 @@ import numpy as np
 from core.formats import Markers, write_markers
 from core.skeleton import JOINT_INDEX, JOINTS
 from core.synthetic_camera import look_at_camera, project_camera, world_to_camera
-from core.synthetic_motion import walk_motion, wave_motion
+from core.synthetic_motion import (_stand_on_floor, forward_kinematics, rot_x, rot_y, walk_motion,
+                                   wave_motion)
+from core.skeleton import REST_POSE_UNIT
 from core import synthetic_render as render
 
 FRAMES = 90
@@ -106,7 +115,57 @@ def make_two_people(out_dir):
     return out_dir
 
 
-MADE = {"two-people": make_two_people}
+def _standing(rot, n, height_m, heading_deg):
+    """World joints (n, 16, 3) of local rotations ``rot`` on a root standing at the origin."""
+    root = np.zeros((n, 3))
+    root[:, 2] = REST_POSE_UNIT["pelvis"][2] * height_m
+    heading = np.full(n, math.radians(heading_deg))
+    return _stand_on_floor(forward_kinematics(rot, root, heading, height_m=height_m), height_m)
+
+
+def bend_over_motion(n=FRAMES, *, height_m=1.75, heading_deg=25.0):
+    """Bending over to scoop and standing up, twice in 6 s: (n, 16, 3) world metres.
+
+    s(t) = (1 - cos(2 pi t / T)) / 2, T = 3 s: the share of the full bend at time t."""
+    t = np.arange(n) / FPS
+    s = 0.5 - 0.5 * np.cos(2.0 * math.pi * t / 3.0)
+    hips, spine, knees = np.radians(70.0) * s, np.radians(25.0) * s, np.radians(30.0) * s
+    rot = {"pelvis": rot_x(hips), "spine": rot_x(spine), "head": rot_x(-np.radians(25.0) * s)}
+    for side in ("l", "r"):
+        # the thighs turned back against the hips' flexion stay near vertical; the knees give
+        rot[f"thigh_{side}"] = rot_x(-hips - 0.5 * knees)
+        rot[f"shin_{side}"] = rot_x(knees)
+        # the arms hang (against the trunk's bend) and reach forwards at the bottom
+        rot[f"upper_arm_{side}"] = rot_x(-(hips + spine) - np.radians(15.0) * s)
+        rot[f"forearm_{side}"] = rot_x(-np.radians(20.0) * s)
+    return _standing(rot, n, height_m, heading_deg)
+
+
+def arms_raised_motion(n=FRAMES, *, height_m=1.75, heading_deg=-15.0):
+    """Both arms raised sideways above the head and lowered, twice in 6 s: (n, 16, 3) metres."""
+    t = np.arange(n) / FPS
+    s = 0.5 - 0.5 * np.cos(2.0 * math.pi * t / 3.0)
+    sway = np.sin(2.0 * math.pi * 0.4 * t)
+    out = {"l": 1.0, "r": -1.0}  # abduction sign per side, as core.synthetic_motion's wave
+    rot = {"spine": rot_x(np.radians(-4.0) * s), "head": rot_x(np.radians(-10.0) * s)}
+    for side in ("l", "r"):
+        rot[f"upper_arm_{side}"] = rot_y(-out[side] * np.radians(165.0) * s) @ rot_x(
+            -np.radians(8.0))
+        rot[f"forearm_{side}"] = rot_y(-out[side] * np.radians(12.0) * s)
+        rot[f"thigh_{side}"] = rot_y(-out[side] * np.radians(4.0) + np.radians(2.0) * sway)
+        rot[f"shin_{side}"] = rot_x(np.radians(4.0))
+    return _standing(rot, n, height_m, heading_deg)
+
+
+def _procedural(motion, seed):
+    def make(out_dir):
+        render.render_case(out_dir, motion=motion(), image_size=SIZE, seed=seed, fps=FPS)
+        return out_dir
+    return make
+
+
+MADE = {"two-people": make_two_people, "bend-over": _procedural(bend_over_motion, 13),
+        "arms-raised": _procedural(arms_raised_motion, 14)}
 
 
 def make_all(folder, *, log=None):

@@ -180,3 +180,23 @@ def test_page_judges_issue_12_targets_on_fake_rows():
     # whole-process speed: 16 fps >= 15, but 16 / 18 = 0.89 of MediaPipe's
     assert "(slowest: walk) | 16.0 | **met** |" in text
     assert "| 0.89 | **met** |" in text and "the machine was busy" in text
+
+
+def test_made_held_out_like_motions():
+    from core.metrics import bone_lengths_over_frames
+    bend = made_cases.bend_over_motion()
+    raised = made_cases.arms_raised_motion()
+    for xyz in (bend, raised):
+        lengths = bone_lengths_over_frames(xyz)
+        np.testing.assert_allclose(lengths, lengths[:1].repeat(len(xyz), 0), atol=1e-9)
+        ankles = xyz[:, [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]], 2]
+        assert ankles.min() > 0.0 and np.ptp(ankles.min(axis=1)) < 1e-9  # on the floor
+    # the bend: the trunk (pelvis -> neck) within 35 degrees of horizontal at the bottom
+    trunk = bend[:, JOINT_INDEX["neck"]] - bend[:, JOINT_INDEX["pelvis"]]
+    tilt = np.degrees(np.arctan2(np.hypot(trunk[:, 0], trunk[:, 1]), trunk[:, 2]))
+    assert tilt[0] < 10.0 and tilt.max() > 55.0
+    # arms raised: both wrists above the head's top at the peak, below the shoulders at the start
+    for side in ("l", "r"):
+        wrist = raised[:, JOINT_INDEX[f"wrist_{side}"], 2]
+        assert wrist.max() > raised[:, JOINT_INDEX["head_top"], 2].max()
+        assert wrist[0] < raised[0, JOINT_INDEX[f"shoulder_{side}"], 2]
