@@ -91,8 +91,11 @@ def tracks_from_landmarks(document, fps):
 
 def track_mediapipe(clip_path, fps, cpu, venv):
     """(Tracks, timings) of MediaPipe Pose on a clip decoded into memory first; timings
-    {"wall_seconds", "cpu_seconds", "decode_seconds"} of the pose solution alone."""
-    python = ensure_venv(venv)
+    {"wall_seconds", "cpu_seconds", "decode_seconds"} of the pose solution alone. ``venv``: one
+    ``ensure_venv`` made (run.py makes it before the first case)."""
+    python = venv_python(venv)
+    if not os.path.exists(python):
+        raise VidmocapError(f"{venv}: no venv with mediapipe here (benchmarks/run.py makes it)")
     with tempfile.TemporaryDirectory(prefix="vidmocap-mediapipe-") as tmp:
         document = run_pose(python, clip_path, os.path.join(tmp, "landmarks.json"), cpu)
     timings = {"wall_seconds": document["tracking_seconds"], "cpu_seconds": document["cpu_seconds"],
