@@ -410,6 +410,24 @@ def _table_feet(rows_feet):
     return lines
 
 
+def _case_sources(cases, context):
+    """Where this run's cases come from (the bench's clips, extra folders, made cases)."""
+    names = {c.name for c in cases}
+    made = [n for n in context.get("made_cases", ()) if n in names]
+    extra = [n for n in context.get("extra_cases", ()) if n in names]
+    bench = len(cases) - len(made) - len(extra)
+    lines = ["", f"Cases: {bench} from the bench's clips ({context.get('clips_dir', '../shared/bench/clips')})"]
+    if made:
+        lines[-1] += (f"; {len(made)} made by the project (benchmarks/made_cases.py, rendered into "
+                      f"the work folder): {', '.join(made)} (two-people: three people, the marked "
+                      "one the smallest and passed in front of; bend-over and arms-raised: "
+                      "motions the bench's renders lack)")
+    if extra:
+        lines[-1] += f"; {len(extra)} from --extra folders: {', '.join(extra)}"
+    lines[-1] += "."
+    return lines
+
+
 def _load_note(context):
     """The load averages (1, 5, 15 min) at the start and the end, flagged when the machine was busy."""
     start, end = context["load_before"], context["load_after"]
@@ -485,7 +503,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "give the same tracks). The anchors' clocks run over the whole clip even after their "
         "points are lost, and a lost point costs them nothing: a point tracker that gives up "
         "early looks faster.", "",
-        "## pck20 / lost per clip, 16 joints", ""]
+        ] + _case_sources(cases, context) + ["", "## pck20 / lost per clip, 16 joints", ""]
     lines += _compact(cases, rows, 16)
     lines += ["", "## pck20 / lost per clip, the 14 joints MediaPipe maps", ""]
     lines += _compact(cases, rows, 14)

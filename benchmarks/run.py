@@ -345,6 +345,11 @@ def foot_contact_rows(case, rows_3d):
     return out
 
 
+def made_cases_names():
+    from benchmarks.made_cases import MADE
+    return MADE.keys()
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog="benchmarks/run.py", description=__doc__.split("\n")[0])
     parser.add_argument("--clips", default=os.path.join(os.path.dirname(REPO), "shared", "bench",
@@ -388,8 +393,11 @@ def main(argv=None):
     started = datetime.datetime.now(datetime.timezone.utc)
     load_before = os.getloadavg()
     folders = find_cases(args.clips)
+    extra_names = []
     for extra in args.extra:
-        folders += find_cases(extra)
+        found = find_cases(extra)
+        folders += found
+        extra_names += [os.path.basename(f) for f in found]
     if not args.no_made_cases:
         from benchmarks import made_cases
         folders += made_cases.make_all(os.path.join(work, "made-cases"),
@@ -441,6 +449,8 @@ def main(argv=None):
         "memory_clip": args.memory_clip, "skip_retarget": args.skip_retarget,
         "bvh_dir": args.bvh if os.path.isdir(args.bvh) else None, "ours": ours_method,
         "skip_speed": args.skip_speed, "mediapipe_version": "0.10.21",
+        "clips_dir": args.clips, "extra_cases": extra_names,
+        "made_cases": [] if args.no_made_cases else list(made_cases_names()),
     }
     with open(os.path.join(work, "results.json"), "w", encoding="utf-8") as f:
         json.dump({"rows": rows, "speed": speed, "memory": memory,
