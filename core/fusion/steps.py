@@ -38,9 +38,19 @@ FUSE_STAGES = ((HEAD_TOP,), (NECK,), (PELVIS, CHEST),
 # length (CROP_PAD torso lengths), times CROP_MARGIN
 CROP_MARGIN = 1.2
 CROP_PAD = 0.35
+# a frame's crop side stays within this factor of the last good crop's; while the person is
+# lost, the crop grows by REFIND_GROWTH per frame around where it was last held
+CROP_CHANGE = 1.3
+CROP_RULE = "reach"
+REFIND_GROWTH = 0.25
+REFIND_MAX_LOST = 4
 # a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
 GATE = 0.6
 OUT_OF_GATE = 0.02
+# the blocks are matched for every joint (BLOCKS_EVERYWHERE) or only where the landmark's
+# reliability is below RELIABLE (or there is no landmark)
+BLOCKS_EVERYWHERE = True
+RELIABLE = 0.5
 # the landmark cue's weight against the block cue's (each times its reliability)
 LANDMARK_WEIGHT = 1.0
 BLOCK_WEIGHT = 0.3
@@ -107,6 +117,21 @@ def crop_for(xy, *, margin=CROP_MARGIN, theta=None):
     reach = float(max(np.abs(d @ u).max(), np.abs(d @ v).max()))
     half = (reach + CROP_PAD * torso_of(xy)) * margin
     return Crop((float(xy[PELVIS, 0]), float(xy[PELVIS, 1])), max(2.0 * half, 16.0), theta)
+
+
+def crop_near(pred, good, held, lost):
+    """The crop of a frame: ``crop_for`` the prediction pred (16, 2), its side kept within
+    CROP_CHANGE of the last crop whose landmarks were taken (``good``: a wild prediction must
+    not blow the crop up). After ``lost`` frames without landmarks the person is looked for
+    where it was last held (held (16, 2)): the last good crop's turn and side, grown by
+    REFIND_GROWTH per lost frame (up to REFIND_MAX_LOST frames)."""
+    if lost > 0:
+        grow = 1.0 + REFIND_GROWTH * min(lost, REFIND_MAX_LOST)
+        return Crop((float(held[PELVIS, 0]), float(held[PELVIS, 1])), good.side * grow,
+                    good.theta)
+    crop = crop_for(pred)
+    side = float(np.clip(crop.side, good.side / CROP_CHANGE, good.side * CROP_CHANGE))
+    return Crop(crop.centre, side, crop.theta)
 
 
 def landmark_reliability(lm):
@@ -196,13 +221,14 @@ def fuse_joint(pred, cue_l, rel_l, cue_b, rel_b, torso, motion=0.0):
     Returns (xy (2,), confidence in [0, 1]).
     """
     gate = GATE * torso + motion
-    cues, weights, inside = [], [], []
+    cues, weights, rels, inside = [], [], [], []
     for cue, rel, k in ((cue_l, rel_l, LANDMARK_WEIGHT), (cue_b, rel_b, BLOCK_WEIGHT)):
-        if cue is None or not np.all(np.isfinite(cue)) or rel <= 0:
+        if cue is None or not np.all(np.isfinite(cue)) or rel * k <= 0:
             continue
         ok = float(np.hypot(*(cue - pred))) <= gate
         cues.append(cue)
         weights.append(k * rel * (1.0 if ok else OUT_OF_GATE))
+        rels.append(rel if ok else 0.0)
         inside.append(ok)
     if not cues:
         return pred.copy(), 0.0
@@ -213,9 +239,8 @@ def fuse_joint(pred, cue_l, rel_l, cue_b, rel_b, torso, motion=0.0):
     w = np.array(weights)
     # x = sum_k w_k c_k / sum_k w_k
     xy = (w[:, None] * np.array(cues)).sum(axis=0) / w.sum()
-    conf = float(np.clip(max(w[i] / k for i, k in enumerate(
-        [LANDMARK_WEIGHT if c is cue_l else BLOCK_WEIGHT for c in cues])), 0.0, 1.0))
-    return xy, conf
+    # confidence: the most reliable cue inside the gate
+    return xy, float(np.clip(max(rels), 0.0, 1.0))
 
 
 # -- check the skeleton -------------------------------------------------------------------------
