@@ -92,9 +92,10 @@ def _table_2d(cases, rows):
         cells = [_num(_cell(row, 16, k), 3) for k in ("pck10", "pck20", "lost", "mean_err")]
         if row["method"] in NO_16:
             split = "-"
+        fps = (f"failed: {row['failed'].replace('|', '/')[:160]}" if row.get("failed") else
+               f"{row['fps']:.1f} / {row['fps_cpu']:.1f}")
         lines.append(f"| {case.name} | {size} | {name} | " + " | ".join(cells) + f" | {split} | "
-                     f"{row['j14']['pck20']:.3f} / {row['j14']['lost']:.3f} | {row['fps']:.1f} / "
-                     f"{row['fps_cpu']:.1f} |")
+                     f"{row['j14']['pck20']:.3f} / {row['j14']['lost']:.3f} | {fps} |")
     return lines
 
 
@@ -114,7 +115,8 @@ def _compact(cases, rows, joints):
             for m in methods:
                 r = by.get((case.name, m))
                 cells.append("-" if r is None else
-                             f"{_cell(r, joints, 'pck20'):.3f} / {_cell(r, joints, 'lost'):.3f}")
+                             f"{_cell(r, joints, 'pck20'):.3f} / {_cell(r, joints, 'lost'):.3f}"
+                             + (" (failed)" if r.get("failed") else ""))
             lines.append(f"| {case.name} | " + " | ".join(cells) + " |")
         if mine:
             cells = []
@@ -143,8 +145,9 @@ def _averages(cases, rows, methods):
                 return None if None in values else statistics.fmean(values)
             on16 = (f"{mean(16, 'pck20'):.3f} / {mean(16, 'lost'):.3f}"
                     if method not in NO_16 else "-")
-            fps = statistics.fmean(r["fps"] for r in mine)
-            fps_cpu = statistics.fmean(r["fps_cpu"] for r in mine)
+            timed = [r for r in mine if not r.get("failed")]
+            fps = statistics.fmean(r["fps"] for r in timed) if timed else float("nan")
+            fps_cpu = statistics.fmean(r["fps_cpu"] for r in timed) if timed else float("nan")
             lines.append(f"| {label} ({len(mine)}) | {LABELS[method]} | {on16} | "
                          f"{mean(14, 'pck20'):.3f} / {mean(14, 'lost'):.3f} | "
                          f"{_num(mean(16, 'pck10') if method not in NO_16 else mean(14, 'pck10'), 3)} | "
@@ -234,13 +237,13 @@ def _targets(cases, rows, memory, speed, method):
         lines.append(f"| detector off: no worse than main on the five first bench clips (main's own "
                      f"page has its numbers) | mean pck20 over {', '.join(five)}: "
                      f"{statistics.fmean(ours[n]['pck20'] for n in five):.3f} | compare |")
-    timed = [r for r in speed if r["method"] == method]
+    timed = [r for r in speed if r["method"] == method and r.get("fps")]
     if timed:
         slowest = min(timed, key=lambda r: r["fps"])
         lines.append(f"| `python -m core track` as a whole process, one core, >= {TARGET_FPS:.0f} fps "
                      f"on every {TARGET_SIZE[0]}x{TARGET_SIZE[1]} case (slowest: {slowest['case']}) "
                      f"| {slowest['fps']:.1f} | {_met(slowest['fps'] >= TARGET_FPS)} |")
-        theirs = {r["case"]: r for r in speed if r["method"] == "mediapipe"}
+        theirs = {r["case"]: r for r in speed if r["method"] == "mediapipe" and r.get("fps")}
         pairs = [(r, theirs[r["case"]]) for r in timed if r["case"] in theirs]
         if pairs:
             ratios = [a["fps"] / b["fps"] for a, b in pairs]
@@ -267,10 +270,12 @@ def _speed(speed, context):
              + "".join(f" | {SHORT[m]} / MediaPipe" for m in ratio_of) + " |",
              "|---|" + "---|" * (len(methods) + len(ratio_of))]
     for name in names:
-        cells = [_num(by[(name, m)]["fps"], 1) if (name, m) in by else "-" for m in methods]
+        cells = [("failed" if by[(name, m)].get("failed") else _num(by[(name, m)]["fps"], 1))
+                 if (name, m) in by else "-" for m in methods]
         for m in ratio_of:
             a, b = by.get((name, m)), by.get((name, "mediapipe"))
-            cells.append(_num(a["fps"] / b["fps"], 2) if a and b else "-")
+            cells.append(_num(a["fps"] / b["fps"], 2) if a and b and a.get("fps") and b.get("fps")
+                         else "-")
         frames = next(r["frames"] for r in speed if r["case"] == name)
         lines.append(f"| {name} ({frames}) | " + " | ".join(cells) + " |")
     return lines
@@ -466,7 +471,8 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "scored joints (16; real-goalkeeper's gt.json scores 13) and on the 14 MediaPipe maps "
         "(all but head_top and chest), both checked against score.py (the 14 through a copy of "
         "gt.json listing them in `scored_joints`). Render cases (3D truth) and real footage are "
-        "averaged apart.", "",
+        "averaged apart. A method that fails on a case (the process crashes or stops with an "
+        "error) has every joint after frame 1 lost there, and the table says so.", "",
         "- **vidmocap (ours, detector on)**: `core.tracker.track_clip(..., detector=\"on\")`, "
         "the paper's tracker fused with the BlazePose landmark model, default options.",
         "- **vidmocap, detector off**: `track_clip(..., detector=\"off\")`, the paper's tracker "

@@ -59,7 +59,7 @@ from benchmarks import page  # noqa: E402
 from benchmarks.cases import find_cases, load_case, prediction_xy, tracks_from_ground_truth  # noqa: E402
 from benchmarks.sources import write_ping_pong_clip  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
-from core.formats import read_skeleton, read_tracks, write_tracks  # noqa: E402
+from core.formats import read_skeleton, read_tracks, write_json, write_tracks  # noqa: E402
 from core.metrics import normalised_errors, score_2d, score_3d  # noqa: E402
 from core.skeleton import JOINT_INDEX, JOINTS  # noqa: E402
 from benchmarks.anchors_mediapipe import SHARED_JOINTS  # noqa: E402
@@ -144,12 +144,30 @@ def subset_case_dir(case, work, joints):
     return folder
 
 
+def failed_tracks_document(case):
+    """tracks.json of a method that failed on a case: the markers on frame 1, null after it."""
+    joints = {}
+    for j, name in enumerate(JOINTS):
+        xy = [None] * len(case.frames)
+        xy[0] = [float(v) for v in case.markers.xy[j]]
+        joints[name] = {"xy": xy, "confidence": [0.0] * len(case.frames)}
+    return {"image_size": list(case.image_size), "fps": case.fps,
+            "frames": [int(f) for f in case.frames], "joints": joints}
+
+
 def score_method(case, method, work, cpu, score_py, venv=None):
     """Track one case with one method; returns a row dict (metrics on the case's scored joints,
     "j14": the metrics on the 14 shared joints, fps, timings, paths)."""
     tracks_path = os.path.join(work, case.name, f"{method}.tracks.json")
     extra = ["--venv", venv] if method == "mediapipe" else []
-    result = run_worker(["track", case.folder, method, tracks_path, *extra], cpu)
+    try:
+        result = run_worker(["track", case.folder, method, tracks_path, *extra], cpu)
+    except VidmocapError as err:
+        # a method that crashes gives the user nothing: every joint after frame 1 is lost
+        failure = " ".join(str(err).split())[:300]
+        print(f"benchmark: {case.name}: {method} FAILED: {failure}", file=sys.stderr, flush=True)
+        write_json(tracks_path, failed_tracks_document(case))
+        result = {"failed": failure}
     tracks = read_tracks(tracks_path)
     pred = prediction_xy(tracks, case)
     ours = score_2d(pred, case.true_xy, case.visible, case.scored)
@@ -162,7 +180,8 @@ def score_method(case, method, work, cpu, score_py, venv=None):
                                              tracks_path), f"{case.name}/{method} (14 joints)")
     return dict(ours, case=case.name, method=method, tracks=tracks_path, j14=ours14, **{
         k: result[k] for k in ("fps", "fps_cpu", "wall_seconds", "cpu_seconds", "frames_tracked",
-                               "decode_seconds", "cold_seconds", "frames_without_person")
+                               "decode_seconds", "cold_seconds", "frames_without_person",
+                               "failed")
         if k in result},
         pck20_per_joint=per_joint_pck20(tracks, case))
 
@@ -275,8 +294,14 @@ def measure_speed(cases, methods, work, cpu, venv):
             else:
                 continue
             print(f"benchmark: speed: {case.name}: {method}", file=sys.stderr, flush=True)
-            wall, cpu_seconds = whole_process(command, cpu, env)
             frames = len(case.frames)
+            try:
+                wall, cpu_seconds = whole_process(command, cpu, env)
+            except VidmocapError as err:
+                print(f"benchmark: speed: {case.name}: {method} FAILED: {err}", file=sys.stderr)
+                rows.append({"case": case.name, "method": method, "frames": frames,
+                             "fps": None, "failed": " ".join(str(err).split())[:300]})
+                continue
             rows.append({"case": case.name, "method": method, "frames": frames,
                          "wall_seconds": wall, "cpu_seconds": cpu_seconds,
                          "fps": (frames - 1) / wall})
@@ -435,8 +460,11 @@ def main(argv=None):
         memory_case = next((c for c in cases if c.name == args.memory_clip), None)
         if memory_case is not None:
             print(f"benchmark: memory on {memory_case.name}", file=sys.stderr, flush=True)
-            memory = measure_memory(memory_case, work, args.cpu,
-                                    "off" if ours_method == "vidmocap-off" else "on")
+            try:
+                memory = measure_memory(memory_case, work, args.cpu,
+                                        "off" if ours_method == "vidmocap-off" else "on")
+            except VidmocapError as err:
+                print(f"benchmark: memory FAILED: {err}", file=sys.stderr, flush=True)
     if not args.skip_speed:
         speed = measure_speed(cases, args.methods, work, args.cpu, venv)
     context = {

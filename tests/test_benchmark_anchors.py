@@ -200,3 +200,15 @@ def test_made_held_out_like_motions():
         wrist = raised[:, JOINT_INDEX[f"wrist_{side}"], 2]
         assert wrist.max() > raised[:, JOINT_INDEX["head_top"], 2].max()
         assert wrist[0] < raised[0, JOINT_INDEX[f"shoulder_{side}"], 2]
+
+
+def test_a_failed_method_scores_lost(tmp_path):
+    folder = str(tmp_path / "case")
+    _tiny_case(folder)
+    case = load_case(folder)
+    path = str(tmp_path / "failed.tracks.json")
+    from core.formats import write_json
+    write_json(path, run.failed_tracks_document(case))
+    scores = score_2d(prediction_xy(read_tracks(path), case), case.true_xy, case.visible,
+                      case.scored)
+    assert scores["pck20"] == 0.0 and scores["lost"] == 1.0
