@@ -244,6 +244,9 @@ def test_build_skeleton_cleans_foot_contact_and_off_keys_the_raw_solve(clip, cas
     folder, _camera = case
     bpy.ops.vidmocap.add_joint_markers()
     _drag_markers_to_person(clip, folder)
+    # the paper's tracker: the tolerance below is measured on its tracks (the fused tracker's
+    # differ from frame to frame a little more, 2.1 mm); this test is about the keying
+    clip.vidmocap.use_detector = False
     bpy.ops.vidmocap.track_joints()
     assert clip.vidmocap.foot_contact  # on by default
     raw = armature.world_joints(pipeline.solve_clip(clip))
