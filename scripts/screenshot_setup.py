@@ -9,15 +9,44 @@ clip's markers.json), Track Joints (the modal operator, with its progress bar), 
 (with the clip's true camera). Finally it shows a tracked frame and opens the sidebar on the
 VidMocap tab (a click through xdotool, which the chroot has), so the panel, the markers and the
 skeleton overlay show. Each step is logged to /tmp/vidmocap-screenshot/steps.log.
+
+Track Joints runs as users get it, with the landmark model: Blender's Python gets the OpenCV
+wheel the extension ships (the manifest's linux x64 one, which scripts/build_extension.py fetches
+into build/wheels), unpacked into /tmp, because Debian's OpenCV in the chroot cannot read the
+model's TFLite file. The model itself is the chroot user's (fetch it on the host with
+`python -m core model fetch` and copy ~/.cache/vidmocap/ to the chroot's /root/.cache/).
 """
 
+import glob
 import json
 import os
+import re
 import subprocess
 import sys
+import zipfile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
+
+
+def extension_opencv():
+    """Unpack the extension's linux x64 OpenCV wheel into /tmp and put it first on sys.path;
+    returns the wheel's file name. Exits with one line if build/wheels does not have it."""
+    with open(os.path.join(REPO, "blender_manifest.toml"), encoding="utf-8") as f:
+        name = re.search(r"opencv_python_headless-[^\"/]*manylinux[^\"/]*x86_64\.whl", f.read())[0]
+    found = glob.glob(os.path.join(REPO, "build", "wheels", "linux-x64", "*", name))
+    if not found:
+        sys.exit(f"screenshot_setup: {name} is not in build/wheels/linux-x64/*/: run "
+                 "scripts/build_extension.py (or pip download it there) first")
+    target = os.path.join("/tmp", "vidmocap-screenshot-opencv", name[:-len(".whl")])
+    if not os.path.isdir(os.path.join(target, "cv2")):
+        with zipfile.ZipFile(found[0]) as wheel:
+            wheel.extractall(target)
+    sys.path.insert(0, target)
+    return name
+
+
+OPENCV_WHEEL = extension_opencv()
 
 import bpy  # noqa: E402
 
@@ -51,8 +80,13 @@ def override():
 
 
 def open_clip():
-    render_case(FOLDER, motion="walk", n_frames=14, image_size=(480, 270), seed=2)
+    render_case(FOLDER, motion="walk", n_frames=14, image_size=(480, 270), seed=3)
     open(os.path.join(FOLDER, "steps.log"), "w").close()
+    import cv2
+
+    from core.landmarks.blazepose import tflite_unsupported
+    log(f"opencv: {cv2.__version__} from {OPENCV_WHEEL} ({os.path.dirname(cv2.__file__)}); "
+        f"reads the landmark model: {tflite_unsupported() or 'yes'}")
     clip = pipeline.load_clip(os.path.join(FOLDER, "clip.mp4"), "walk")
     window, area = clip_editor()
     area.type = 'CLIP_EDITOR'
