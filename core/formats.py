@@ -2,7 +2,9 @@
 
 markers.json   {"image_size": [W, H], "frame": 1, "joints": {"head_top": [x, y], ...}}
 tracks.json    {"image_size": [W, H], "fps": 30, "frames": [1, ..., N],
-                "joints": {name: {"xy": [[x, y], ...], "confidence": [c, ...]}}}
+                "joints": {name: {"xy": [[x, y], ...], "confidence": [c, ...]}},
+                optional: "model_presence": [p or null, ...],
+                "model_3d": {"units": "m", "joints": {name: [[X, Y, Z] or null, ...]}}}
 skeleton.json  {"frames": [...], "units": "m", "camera": {"focal_px": f, "principal_point": [cx, cy]},
                 "joints": {name: [[X, Y, Z], ...]}}
 
@@ -43,13 +45,19 @@ class Tracks:
     """2D joint tracks over a run of frames.
 
     frames: (F,) int64, 1-based frame numbers; xy: (F, 16, 2) float64, pixels;
-    confidence: (F, 16) float64 in [0, 1]; image_size: (W, H); fps: float.
+    confidence: (F, 16) float64 in [0, 1]; image_size: (W, H); fps: float;
+    model_presence: (F,) float64 in [0, 1] or None, the landmark model's pose presence per frame
+    (NaN where it did not run); model_xyz: (F, 16, 3) float64 metres or None, the model's 3D of
+    our joints (hips-centred, image axes: x right, y down, z away from the camera; NaN where
+    absent).
     """
     image_size: tuple
     fps: float
     frames: np.ndarray
     xy: np.ndarray
     confidence: np.ndarray
+    model_presence: object = None
+    model_xyz: object = None
 
 
 @dataclass
@@ -186,8 +194,17 @@ def tracks_to_dict(tracks):
     for i, name in enumerate(JOINTS):
         joints[name] = {"xy": np.round(tracks.xy[:, i], 3).tolist(),
                         "confidence": np.round(tracks.confidence[:, i], 4).tolist()}
-    return {"image_size": list(tracks.image_size), "fps": float(tracks.fps),
+    data = {"image_size": list(tracks.image_size), "fps": float(tracks.fps),
             "frames": [int(f) for f in tracks.frames], "joints": joints}
+    if tracks.model_presence is not None:
+        data["model_presence"] = [None if not np.isfinite(p) else round(float(p), 4)
+                                  for p in np.asarray(tracks.model_presence, dtype=np.float64)]
+    if tracks.model_xyz is not None:
+        xyz = np.asarray(tracks.model_xyz, dtype=np.float64)
+        data["model_3d"] = {"units": "m", "joints": {
+            name: [np.round(p, 5).tolist() if np.isfinite(p).all() else None for p in xyz[:, i]]
+            for i, name in enumerate(JOINTS)}}
+    return data
 
 
 def write_tracks(path, tracks):
@@ -231,7 +248,45 @@ def read_tracks(path):
             conf[:, i] = c
     size = _image_size(data, path) if "image_size" in data else (0, 0)
     return Tracks(image_size=size, fps=float(data.get("fps", 30.0)), frames=frames.astype(np.int64),
-                  xy=xy, confidence=conf)
+                  xy=xy, confidence=conf, model_presence=_model_presence(data, path, n),
+                  model_xyz=_model_xyz(data, path, n))
+
+
+def _model_presence(data, path, n):
+    """tracks.json's optional "model_presence": (n,) float64 (NaN for null) or None."""
+    if data.get("model_presence") is None:
+        return None
+    values = data["model_presence"]
+    try:
+        out = np.array([np.nan if p is None else p for p in values], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise VidmocapError(f"{path}: 'model_presence' has a value that is not a number") from None
+    if out.shape != (n,):
+        raise VidmocapError(f"{path}: 'model_presence' has {out.size} values for {n} frames")
+    return out
+
+
+def _model_xyz(data, path, n):
+    """tracks.json's optional "model_3d": (n, 16, 3) float64 metres (NaN for null) or None."""
+    block = data.get("model_3d")
+    if block is None:
+        return None
+    if not isinstance(block, dict) or not isinstance(block.get("joints"), dict):
+        raise VidmocapError(f"{path}: 'model_3d' needs 'joints'")
+    out = np.full((n, len(JOINTS), 3), np.nan)
+    for i, name in enumerate(JOINTS):
+        points = block["joints"].get(name)
+        if points is None:
+            continue
+        try:
+            arr = np.array([[np.nan] * 3 if p is None else p for p in points], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise VidmocapError(f"{path}: 'model_3d' joint {name!r} is malformed") from None
+        if arr.shape != (n, 3):
+            raise VidmocapError(f"{path}: 'model_3d' joint {name!r} has {len(arr)} points for "
+                                f"{n} frames")
+        out[:, i] = arr
+    return out
 
 
 def skeleton_to_dict(skeleton):
