@@ -11,7 +11,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.spatial.transform import Rotation
 
-from . import depth_choice
+from . import depth_choice, model_depth
 from .calibrate import (KEY_LINES, calibrate_first_frame, key_triangle_model, triangle_candidates,
                         triangle_from_previous)
 from .skeleton import JOINT_INDEX, KEY_TRIANGLE
@@ -30,6 +30,10 @@ TURN_SIGMA_RAD_PER_S2 = 90.0
 # with the torso's axes (core.torso_pose): the weight of a key-triangle pose turned away from
 # them, per unit of 1 - cos of the angle between the two (a pose turned 180 degrees costs 20)
 TORSO_WEIGHT = 10.0
+# the landmark model's torso cue (core.model_depth.torso_cue_cost): its weight and the scale of
+# its relative depth error
+TORSO_CUE_WEIGHT = 5.0
+TORSO_CUE_SIGMA = 0.3
 
 
 def track_key_triangle(xy, focal_px, principal_point, lengths, *, p3p_seed=True, frame_numbers=None,
@@ -142,7 +146,7 @@ def limb_facing_cost(xy, key, confidence):
     return cost
 
 
-def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None):
+def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None, cue=None):
     """The candidate chosen on every frame: path (F,) int into keys (F, S, 3, 3), candidate
     key triangles in camera space m, given their own costs unary (F, S).
 
@@ -150,7 +154,8 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None):
     limbs' 2D bends (limb_facing_cost, FACING_WEIGHT) and, with ``torso_axes`` (F, 3, 3), the
     turn away from them (TORSO_WEIGHT); between frames the second difference of the body's
     axes (TURN_SIGMA_RAD_PER_S2 at ``fps`` frames per second). xy (F, 16, 2) px, confidence
-    (F, 16).
+    (F, 16); cue: None or a core.model_depth.ModelCue, whose torso cue costs each candidate
+    (core.model_depth.torso_cue_cost, TORSO_CUE_WEIGHT).
     """
     unary = unary.copy()
     axes = np.empty_like(keys)
@@ -164,6 +169,9 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None):
             # the angle between two frames of axes: trace(A B^T) = 1 + 2 cos(angle)
             cosine = 0.5 * (np.einsum("fij,fij->f", axes[:, s], torso_axes) - 1.0)
             unary[:, s] += TORSO_WEIGHT * (1.0 - cosine)
+    if cue is not None:
+        unary += TORSO_CUE_WEIGHT * cue.weight[:, None] * model_depth.torso_cue_cost(
+            keys, cue.torso, sigma=TORSO_CUE_SIGMA)
     # continuity of the body's turn, not of the joints' positions: a small image triangle's
     # depth jitters by tens of centimetres from frame to frame, its turn much less; a turn's
     # angular acceleration a over one frame of dt = 1 / fps turns the axes by a dt^2
@@ -173,7 +181,7 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None):
 
 
 def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, frame_numbers,
-                         fps=30.0, torso_axes=None):
+                         fps=30.0, torso_axes=None, cue=None):
     """The key triangle on every frame chosen over the whole clip: (F, 3, 3) camera space m.
 
     Candidates per frame: every closed-form pose (solveP3P), or, on a frame without one, each
@@ -181,7 +189,8 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
     (core.depth_choice) with per-frame costs: an upright body and limb_facing_cost, with
     ``torso_axes`` (F, 3, 3; rows left, up, forwards, core.torso_pose.choose_torso_axes) the
     turn away from them (TORSO_WEIGHT), and the second difference of the body's axes between
-    frames; then smooth_key_triangles. fps: the clip's frame rate (frames per second).
+    frames; then smooth_key_triangles. fps: the clip's frame rate (frames per second); cue:
+    None or a core.model_depth.ModelCue (choose_body_turn).
     """
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
                                lengths["shoulder_width"])
@@ -206,7 +215,8 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
             states[t, s] = found[min(s, len(found) - 1)]
             # padding repeats the last candidate at a prohibitive cost
             unary[t, s] = 0.0 if s < len(found) else 1e6
-    path = choose_body_turn(states, unary, xy, confidence, fps=fps, torso_axes=torso_axes)
+    path = choose_body_turn(states, unary, xy, confidence, fps=fps, torso_axes=torso_axes,
+                            cue=cue)
     chest_rays = np.concatenate([(key_xy[:, 2] - principal_point) / focal_px,
                                  np.ones((len(xy), 1))], axis=1)
     return smooth_key_triangles(states[np.arange(len(xy)), path], model, chest_rays, fps)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from . import depth_choice
+from . import depth_choice, model_depth
 from .bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths
 from .calibrate import calibrate_first_frame, check_key_triangle, key_triangle_model
 from .camera import CameraSpec, pixel_rays
@@ -84,6 +84,10 @@ PLANTED_DEPTH_SIGMA_M_PER_S = 0.3
 # smoothing over time (seconds; 3 frames at 30 fps) of the body's axes for the depth choice's
 # priors
 AXES_SIGMA_S = 0.1
+# The model's depth cue (SolveOptions.model_depth): the scale of its relative depth error
+# (model_depth.group_cue_cost) and its weight against the hand priors' LIMIT_WEIGHT
+MODEL_DEPTH_SIGMA = 0.3
+MODEL_DEPTH_WEIGHT = 10.0
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
 BONE_BETWEEN = {frozenset((head, tail)): name for name, head, tail in BONES}
 
@@ -119,7 +123,9 @@ class SolveOptions:
     lost (too far from their neighbour, or an upside-down key triangle) predicted from their
     neighbours before everything else (core.torso_repair); torso_pose: with clip_depth_choice
     (and p3p_seed), the key triangle's choice over the clip also follows the turn of a rigid
-    torso fitted to all seven torso points (core.torso_pose).
+    torso fitted to all seven torso points (core.torso_pose); model_depth: where the tracks
+    carry the landmark model's 3D (Tracks.model_xyz), its relative depth of each bone is a
+    likelihood in the depth choice (core.model_depth; tracks without it solve as without this).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True
@@ -140,6 +146,7 @@ class SolveOptions:
     track_sigma_s: float = 0.05
     torso_repair: bool = True
     torso_pose: bool = True
+    model_depth: bool = True
 
 
 def check_tracks(tracks):
@@ -268,24 +275,26 @@ def hinge_twist(first, second, across):
 
 
 def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, options,
-                       frame_numbers=None, fps=30.0):
+                       frame_numbers=None, fps=30.0, cue=None):
     """Every joint on every frame before refinement: (F, 16, 3) camera space m.
 
     The key triangle: with ``options.clip_depth_choice`` (and ``p3p_seed``) chosen over the
     clip (choose_key_triangles, with ``options.torso_pose`` following the torso's turn); else tracked by eqs 10-11 from the first frame, where with
     ``p3p_seed`` every first-frame pose is followed through the clip and the one whose skeleton
     costs least (body shape, joint limits, smooth motion) is kept, and without it the paper's
-    single facing-body seed. fps: the clip's frame rate (frames per second).
+    single facing-body seed. fps: the clip's frame rate (frames per second); cue: None or the
+    landmark model's core.model_depth.ModelCue, used by the clip-wide choices.
     """
     numbers = frame_numbers if frame_numbers is not None else np.arange(1, len(xy) + 1)
     if options.clip_depth_choice and options.p3p_seed:
         torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, lengths,
-                                        fps=fps)
+                                        fps=fps, cue=cue)
                       if options.torso_pose else None)
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, lengths,
-                                   frame_numbers=numbers, fps=fps, torso_axes=torso_axes)
+                                   frame_numbers=numbers, fps=fps, torso_axes=torso_axes,
+                                   cue=cue)
         return _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths,
-                                options, fps=fps)[0]
+                                options, fps=fps, cue=cue)[0]
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
                                lengths["shoulder_width"])
     poses = calibrate_first_frame(xy[0, KEY_INDEX], model, focal_px, principal_point,
@@ -302,14 +311,19 @@ def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, op
 
 
 def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, options, *,
-                     fps=30.0):
-    """Centre to fringe from the key joints (F, 3, 3): ((F, 16, 3) joints m, total path cost)."""
+                     fps=30.0, cue=None):
+    """Centre to fringe from the key joints (F, 3, 3): ((F, 16, 3) joints m, total path cost);
+    cue: None or a core.model_depth.ModelCue (reconstruct_joints)."""
     frames = len(xy)
     xyz = np.empty((frames, len(JOINTS), 3))
     xyz[:, KEY_INDEX] = key
     known = {name: key[:, k] for k, name in enumerate(KEY_TRIANGLE)}
     left, up = body_axes(key, smooth_frames=AXES_SIGMA_S * fps)
     rays = pixel_rays(xy, focal_px, principal_point)
+    if cue is not None and options.clip_depth_choice:
+        # the model's reading of each frame turned to the solved torso's (model_depth)
+        cue_depth = cue.depth * model_depth.frame_reflection(cue.torso, key)[:, None]
+        body_ray = key[:, 2] / np.linalg.norm(key[:, 2], axis=1, keepdims=True)
     total = 0.0
     for name, chain in JOINT_GROUPS:
         joint_rays = {joint: rays[:, JOINT_INDEX[joint]] for joint, _parent in chain}
@@ -326,6 +340,9 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
                              leg_abduction=options.leg_abduction_limit,
                              knee_hinge=options.knee_hinge_limit)
                 + shortfall / IN_PLANE_SHORTFALL ** 2)
+            if cue is not None:
+                unary = unary + MODEL_DEPTH_WEIGHT * cue.weight[:, None] * model_depth.group_cue_cost(
+                    states, chain, known, cue_depth, body_ray, sigma=MODEL_DEPTH_SIGMA)
             step = group_step_cost(name, states, joint_rays, known, weight,
                                    planted_feet=options.planted_feet, fps=fps)
             # an acceleration a over one frame of dt = 1 / fps moves a joint by a dt^2
@@ -408,8 +425,10 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
                                  fps=tracks.fps)
                if options.clip_lengths else table)
     report(2, 4, "centre to fringe")
+    cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None
     xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,
-                             options=options, frame_numbers=tracks.frames, fps=tracks.fps)
+                             options=options, frame_numbers=tracks.frames, fps=tracks.fps,
+                             cue=cue)
     check_in_front(xyz, tracks.frames)
     if options.refine:
         report(3, 4, "refining over the clip")

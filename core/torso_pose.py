@@ -215,7 +215,7 @@ def frame_candidates(xy, confidence, model, focal_px, principal_point):
     return out_r, out_t, out_cost
 
 
-def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps=30.0):
+def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps=30.0, cue=None):
     """The body's axes on every frame from the torso's poses chosen over the clip: (F, 3, 3),
     rows the unit left, up and forwards (left x up) in camera space, as the rows the key
     triangle's choice compares (core.key_triangle.body_axes).
@@ -223,7 +223,8 @@ def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps
     xy (F, 16, 2) px, confidence (F, 16) in [0, 1], lengths {bone or "shoulder_width": m}.
     frame_candidates per frame; chosen over the clip by core.key_triangle.choose_body_turn
     (as the key triangle's candidates are) with the robust reprojection cost
-    (REPROJECTION_WEIGHT) as their own cost; then core.key_triangle.smooth_turns. fps: the clip's frame rate (frames per second).
+    (REPROJECTION_WEIGHT) as their own cost; then core.key_triangle.smooth_turns. fps: the clip's frame rate (frames per second);
+    cue: None or a core.model_depth.ModelCue (choose_body_turn).
     """
     model = torso_model(lengths)
     rotations, translations, costs = frame_candidates(xy, confidence, model, focal_px,
@@ -232,7 +233,7 @@ def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps
     unary = np.where(np.isfinite(costs), REPROJECTION_WEIGHT * costs, 1e6)
     # each candidate's key triangle (its first three points)
     keys = np.einsum("fsij,kj->fski", rotations, model[:3]) + translations[:, :, None]
-    path = choose_body_turn(keys, unary, xy, confidence, fps=fps)
+    path = choose_body_turn(keys, unary, xy, confidence, fps=fps, cue=cue)
     turns = smooth_turns(rotations[np.arange(frames), path], fps)
     # the body frame's X (left) and Z (up) in the camera: columns of R
     left, up = turns[:, :, 0], turns[:, :, 2]
