@@ -62,14 +62,14 @@ def run_command(args):
     from .formats import check_marker_image_size, read_markers, write_tracks
     from .progress import StderrProgress
     from .reconstruct import check_tracks
-    from .tracker import track_clip
+    from .tracker import stored_precision, track_clip
     from .video import open_video
 
     camera_from_args(args)
     source = open_video(args.clip)
     markers = read_markers(args.markers)
     check_marker_image_size(markers, source.size, args.markers)
-    tracks = track_clip(source, markers, progress=StderrProgress("track"))
+    tracks = stored_precision(track_clip(source, markers, progress=StderrProgress("track")))
     check_tracks(tracks)
     os.makedirs(args.out_dir, exist_ok=True)
     write_tracks(os.path.join(args.out_dir, "tracks.json"), tracks)

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from . import depth_choice, model_depth
-from .bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths
+from .bone_lengths import clip_bone_lengths, length_jitter_px, model_limb_lengths, table_lengths
 from .calibrate import calibrate_first_frame, check_key_triangle, key_triangle_model
 from .camera import CameraSpec, pixel_rays
 from .errors import VidmocapError
@@ -125,7 +125,9 @@ class SolveOptions:
     (and p3p_seed), the key triangle's choice over the clip also follows the turn of a rigid
     torso fitted to all seven torso points (core.torso_pose); model_depth: where the tracks
     carry the landmark model's 3D (Tracks.model_xyz), its relative depth of each bone is a
-    likelihood in the depth choice (core.model_depth; tracks without it solve as without this).
+    likelihood in the depth choice (core.model_depth; tracks without it solve as without this);
+    model_lengths: likewise, a limb is at least near the model's proportion of the limb the clip
+    shows best (core.bone_lengths.model_limb_floor).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True
@@ -147,6 +149,7 @@ class SolveOptions:
     torso_repair: bool = True
     torso_pose: bool = True
     model_depth: bool = True
+    model_lengths: bool = True
 
 
 def check_tracks(tracks):
@@ -419,10 +422,13 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     table = table_lengths(height_m)
+    model_xyz = getattr(tracks, "model_xyz", None)
+    model_limbs = (model_limb_lengths(model_xyz)
+                   if options.model_lengths and model_xyz is not None else None)
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
                                  height_m, options=options,
                                  noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
-                                 fps=tracks.fps)
+                                 fps=tracks.fps, model_limbs=model_limbs)
                if options.clip_lengths else table)
     report(2, 4, "centre to fringe")
     cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None

@@ -79,6 +79,31 @@ class _PartState:
         return self.typical_d if self.typical_d is not None else fallback
 
 
+def marker_precision(xy, image_size):
+    """Pixels (..., 2) float64 held at the precision of a Blender marker: its normalised
+    coordinates (x + 1/2) / W and 1 - (y + 1/2) / H stored as float32, read back as pixels.
+
+    The tracker's choices can turn on a hundred-thousandth of a pixel in the markers; the
+    add-on's markers live in float32, so every path (the command line, the benchmarks, Blender)
+    starts from the same numbers and gives the same tracks, and the same solve.
+    """
+    w, h = image_size
+    xy = np.asarray(xy, np.float64)
+    co_x = ((xy[..., 0] + 0.5) / w).astype(np.float32).astype(np.float64)
+    co_y = (1.0 - (xy[..., 1] + 0.5) / h).astype(np.float32).astype(np.float64)
+    return np.stack([co_x * w - 0.5, (1.0 - co_y) * h - 0.5], axis=-1)
+
+
+def stored_precision(tracks):
+    """Tracks held at the precision they are stored at: the points as Blender's markers hold
+    them (marker_precision), the confidences at tracks.json's and the add-on's 4 decimals. The
+    solve's choices (near or far, the focal length's search) can turn on such digits; the
+    command line solves these, as the add-on solves what it reads back from its markers."""
+    return Tracks(image_size=tracks.image_size, fps=tracks.fps, frames=tracks.frames.copy(),
+                  xy=marker_precision(tracks.xy, tracks.image_size),
+                  confidence=np.round(tracks.confidence, 4))
+
+
 class TrackingRun:
     """A tracking job that can be stepped (a Blender modal operator) or run through.
 
@@ -109,9 +134,10 @@ class TrackingRun:
                 if name not in JOINT_INDEX:
                     raise VidmocapError(f"keyframe {frame}: unknown joint {name!r}")
             if self.first <= int(frame) <= self.last and points:
-                self.keyframes[int(frame)] = {JOINT_INDEX[n]: np.asarray(p, np.float64)
-                                              for n, p in points.items()}
-        self.markers_xy = np.asarray(markers.xy, np.float64).copy()
+                self.keyframes[int(frame)] = {
+                    JOINT_INDEX[n]: marker_precision(np.asarray(p, np.float64), source.size)
+                    for n, p in points.items()}
+        self.markers_xy = marker_precision(np.asarray(markers.xy, np.float64), source.size)
         self._limit = np.array(source.size, np.float64) - 0.5  # last pixel centre + 1/2
         for j, p in self.keyframes.get(self.first, {}).items():
             self.markers_xy[j] = p
