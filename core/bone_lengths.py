@@ -30,10 +30,6 @@ STATURE_REST_FRACTION = 0.039 + 0.020
 BONE_PAIRS = tuple((name, name[:-1] + "r") for name, _h, _t in BONES if name.endswith("_l"))
 # a bone no frame shows at full length keeps at least this share of the table's length
 LENGTH_FLOOR = 0.8
-# the limbs the landmark model measures (model_limb_lengths), and how far under the model's
-# proportion a limb may still come out (its proportions are loose, about 10 %)
-MODEL_LIMBS = ("upper_arm", "forearm", "thigh", "shin")
-MODEL_LIMB_FLOOR = 0.9
 LEG_RATIO_FLOOR = 0.95
 FACING_SHARE = 0.6
 # a frame whose rise over spine is further than this share from the clip's median does not
@@ -153,7 +149,7 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
 
 
 def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m, *, options,
-                      noise_px, fps=30.0, model_limbs=None):
+                      noise_px, fps=30.0):
     """Bone lengths re-proportioned from the clip: {bone or "shoulder_width": m}.
 
     The key triangle's shape from key_triangle_shape. Then, with the triangle at that size,
@@ -168,11 +164,7 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     bound alike, so one pass is exact). The key triangle
     comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``; with
     ``options.torso_pose`` following core.torso_pose.choose_torso_axes), else
-    from track_key_triangle. fps: the clip's frame rate (frames per second). model_limbs:
-    None or {limb bone: m}, the landmark model's own limb lengths on this clip
-    (model_limb_lengths): a limb the clip only ever shows foreshortened (arms folded, a leg
-    pointing at the camera) is then at least MODEL_LIMB_FLOOR of the model's proportion, scaled
-    by the limb the clip shows best (model_limb_floor).
+    from track_key_triangle. fps: the clip's frame rate (frames per second).
     """
     quantile = options.length_quantile
     clip_wide = options.clip_depth_choice and options.p3p_seed
@@ -206,8 +198,6 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
         bound[name] = weighted_quantile(depth / ray_a[:, 2] * sine - lift * noise_m, weight,
                                         quantile)
     lengths = {name: max(bound[name], LENGTH_FLOOR * table[name]) for name, _h, _t in BONES}
-    if model_limbs:
-        lengths.update(model_limb_floor(lengths, model_limbs))
     for name in ("clavicle_l", "clavicle_r", "shoulder_width"):
         lengths[name] = shaped[name]
     legs = agreeing_legs(lengths, table) if options.leg_agreement else {}
@@ -224,33 +214,6 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     rest = STATURE_REST_FRACTION * height_m
     scale = (height_m - rest) / (stature_of(lengths, height_m) - rest)
     return {name: value * scale for name, value in lengths.items()}
-
-
-def model_limb_lengths(model_xyz):
-    """The landmark model's limb lengths on a clip, {bone: m} for MODEL_LIMBS (both sides):
-    the median over frames of each bone's length in its 3D (F, 16, 3) m, left and right
-    averaged (the model's landmarks stand for the limb joints themselves; its trunk joints are
-    stand-ins, so the trunk is left to the clip); {} where the model has no 3D."""
-    xyz = np.asarray(model_xyz, dtype=np.float64)
-    out = {}
-    for name, head, tail in BONES:
-        if name[:-2] not in MODEL_LIMBS:
-            continue
-        length = np.linalg.norm(xyz[:, JOINT_INDEX[tail]] - xyz[:, JOINT_INDEX[head]], axis=1)
-        if np.isfinite(length).any():
-            out[name] = float(np.nanmedian(length))
-    if len(out) != 2 * len(MODEL_LIMBS):
-        return {}
-    return {name: 0.5 * (out[name[:-1] + "l"] + out[name[:-1] + "r"]) for name in out}
-
-
-def model_limb_floor(lengths, model_limbs):
-    """Limb lengths {bone: m} raised to at least MODEL_LIMB_FLOOR s model_limbs[bone], s the
-    largest ratio over the limbs of the clip's length to the model's (the limb the clip shows
-    across the view reaches its length; the model's proportions carry it to the others)."""
-    scale = max(lengths[name] / model_limbs[name] for name in model_limbs)
-    return {name: max(lengths[name], MODEL_LIMB_FLOOR * scale * model_limbs[name])
-            for name in model_limbs}
 
 
 def weighted_quantile(values, weights, quantile):

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from . import depth_choice, model_depth
-from .bone_lengths import clip_bone_lengths, length_jitter_px, model_limb_lengths, table_lengths
+from .bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths
 from .calibrate import calibrate_first_frame, check_key_triangle, key_triangle_model
 from .camera import CameraSpec, pixel_rays
 from .errors import VidmocapError
@@ -86,8 +86,8 @@ PLANTED_DEPTH_SIGMA_M_PER_S = 0.3
 AXES_SIGMA_S = 0.1
 # The model's depth cue (SolveOptions.model_depth): the scale of its relative depth error
 # (model_depth.group_cue_cost) and its weight against the hand priors' LIMIT_WEIGHT
-MODEL_DEPTH_SIGMA = 0.3
-MODEL_DEPTH_WEIGHT = 10.0
+MODEL_DEPTH_SIGMA = 0.5
+MODEL_DEPTH_WEIGHT = 3.0
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
 BONE_BETWEEN = {frozenset((head, tail)): name for name, head, tail in BONES}
 
@@ -126,8 +126,8 @@ class SolveOptions:
     torso fitted to all seven torso points (core.torso_pose); model_depth: where the tracks
     carry the landmark model's 3D (Tracks.model_xyz), its relative depth of each bone is a
     likelihood in the depth choice (core.model_depth; tracks without it solve as without this);
-    model_lengths: likewise, a limb is at least near the model's proportion of the limb the clip
-    shows best (core.bone_lengths.model_limb_floor).
+    refine_model_depth: with model_depth, the same cue as a soft prior in the refinement
+    (core.refine, SIGMA_MODEL_DEPTH).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True
@@ -149,7 +149,7 @@ class SolveOptions:
     torso_repair: bool = True
     torso_pose: bool = True
     model_depth: bool = True
-    model_lengths: bool = True
+    refine_model_depth: bool = True
 
 
 def check_tracks(tracks):
@@ -422,13 +422,10 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     table = table_lengths(height_m)
-    model_xyz = getattr(tracks, "model_xyz", None)
-    model_limbs = (model_limb_lengths(model_xyz)
-                   if options.model_lengths and model_xyz is not None else None)
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
                                  height_m, options=options,
                                  noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
-                                 fps=tracks.fps, model_limbs=model_limbs)
+                                 fps=tracks.fps)
                if options.clip_lengths else table)
     report(2, 4, "centre to fringe")
     cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None
@@ -438,10 +435,17 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     check_in_front(xyz, tracks.frames)
     if options.refine:
         report(3, 4, "refining over the clip")
+        refine_cue = None
+        if cue is not None and options.refine_model_depth:
+            key = xyz[:, [JOINT_INDEX[j] for j in KEY_TRIANGLE]]
+            refine_cue = (cue.depth * model_depth.frame_reflection(cue.torso, key)[:, None],
+                          cue.weight, key[:, 2] / np.linalg.norm(key[:, 2], axis=1,
+                                                                 keepdims=True))
         xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                    height_m=height_m, free_lengths=options.refine_lengths,
                                    max_evaluations=options.refine_max_evaluations,
-                                   fps=tracks.fps, knee_hinge=options.refine_knee_hinge)
+                                   fps=tracks.fps, knee_hinge=options.refine_knee_hinge,
+                                   cue=refine_cue)
         check_in_front(xyz, tracks.frames)
     report(4, 4, "done")
     extra = {"world": world_frame(xyz, height_m=height_m),

@@ -14,6 +14,11 @@ log-scale per bone (left and right share theirs). Residuals, each divided by its
                 bends about one axis, so a shin seen near its full length may not swing its
                 ankle towards or away from the camera out of the plane of the thigh and the body's
                 forward, which its track alone (dz = sqrt(L^2 - l^2)) cannot decide
+- model depth   (optional, ``cue``) the relative depth of each bone along the ray to the chest,
+                d . r / |d|, against the landmark model's (core.model_depth), times the square
+                root of the model's presence, / SIGMA_MODEL_DEPTH, through a Cauchy loss (a bone
+                the model got wrong stops pulling): a soft prior; reprojection and bone lengths
+                stay hard
 The reprojection residuals go through a Cauchy loss (a track beyond a few ROBUST_SCALE, such as
 a joint the tracker lost for some frames, stops pulling) as r -> sign(r) s sqrt(log(1 + (r/s)^2)),
 whose square is the Cauchy rho; the other residuals stay quadratic (the bones stay rigid).
@@ -28,6 +33,7 @@ from scipy.optimize import least_squares
 
 from .bone_lengths import STATURE_REST_FRACTION
 from .depth_choice import hinge_sine
+from .model_depth import CUE_CHILD, CUE_PARENT
 from .skeleton import BONES, JOINT_INDEX, JOINTS
 
 SIGMA_PX = 2.0
@@ -46,6 +52,8 @@ LSMR_ITERATIONS = 20
 # limit (core.reconstruct.KNEE_HINGE_TWIST, 30 degrees) made soft; measured 2026-12-15 (docs/
 # reconstruction.md, round 6), 0.2 and 0.5 were no better
 SIGMA_KNEE_HINGE = 0.3
+# the model depth prior's scale (relative depth, d . r / |d|)
+SIGMA_MODEL_DEPTH = 0.3
 # step (m) of the knee hinge's central differences
 HINGE_STEP_M = 1e-6
 # each leg's hinge joints: the hips (the hinge's nominal axis; the leg's own hip is the first
@@ -115,12 +123,22 @@ def cauchy_residual(r, scale):
 class ClipProblem:
     """Residuals and their sparse Jacobian for F frames; see the module docstring.
     robust_reprojection: the Cauchy transform of the reprojection residuals (else plain);
-    fps: the clip's frame rate (frames per second); knee_hinge: with the knee-hinge residuals."""
+    fps: the clip's frame rate (frames per second); knee_hinge: with the knee-hinge residuals;
+    cue: None or (depth (F, 16) the model's relative depth of the bone ending in each joint,
+    already turned to the solved torso (core.model_depth.frame_reflection), NaN: none; weight
+    (F,); ray (F, 3) unit, the ray to the chest) for the model depth prior."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
-                 free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False):
+                 free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False, cue=None):
         self.robust_reprojection = robust_reprojection
         self.knee_hinge = knee_hinge
+        self.cue = None
+        if cue is not None:
+            depth, weight, ray = cue
+            c = depth[:, CUE_CHILD]
+            # a bone without a cue keeps a zero-weight row (the structure stays one shape)
+            scale = np.where(np.isfinite(c), np.sqrt(np.clip(weight, 0.0, 1.0))[:, None], 0.0)
+            self.cue = (np.nan_to_num(c), scale / SIGMA_MODEL_DEPTH, np.asarray(ray))
         self.accel_sigma_m = SIGMA_ACCEL_M_PER_S2 / fps ** 2
         self.frames = len(xy)
         self.xy = xy
@@ -183,6 +201,18 @@ class ClipProblem:
                                          tla[:, 3]))
             self.n_hinge = 2 * f
             start += self.n_hinge
+        self.n_cue = 0
+        if self.cue is not None:
+            # row (t, b) depends on the xyz of the bone's child and parent on frame t
+            n_b = len(CUE_CHILD)
+            tb_cue = np.stack(np.meshgrid(t, np.arange(n_b), indexing="ij"), -1).reshape(-1, 2)
+            cue_rows = start + tb_cue[:, 0] * n_b + tb_cue[:, 1]
+            for joints in (CUE_CHILD, CUE_PARENT):
+                for c in range(3):
+                    rows.append(cue_rows)
+                    cols.append(self.point_index(tb_cue[:, 0], joints[tb_cue[:, 1]], c))
+            self.n_cue = f * n_b
+            start += self.n_cue
         self.n_rows = start
         if self.free_lengths:
             u = len(_UNIQUE)
@@ -208,6 +238,20 @@ class ClipProblem:
         return (self.focal * xyz[..., :2] / xyz[..., 2:3] + self.principal_point - self.xy) \
             * self.weight[..., None]
 
+    def _cue_terms(self, xyz):
+        """The model depth prior: Cauchy residuals (F, B) and their derivatives (F, B, 3) with
+        respect to the bone's child (the parent's are their negatives)."""
+        target, scale, ray = self.cue
+        bone = xyz[:, CUE_CHILD] - xyz[:, CUE_PARENT]
+        norm = np.maximum(np.linalg.norm(bone, axis=2), 1e-9)
+        g = np.einsum("fbi,fi->fb", bone, ray) / norm
+        raw = (g - target) * scale
+        value, slope = cauchy_residual(raw.ravel(), 1.0)
+        # d g / d bone = r / |d| - g d / |d|^2
+        dg = ray[:, None, :] / norm[..., None] - (g / norm ** 2)[..., None] * bone
+        derivative = (slope.reshape(raw.shape) * scale)[..., None] * dg
+        return value.reshape(raw.shape), derivative
+
     def residuals(self, params):
         xyz, lengths = self.unpack(params)
         reproj = self._reprojection(xyz)
@@ -220,6 +264,8 @@ class ClipProblem:
         parts = [reproj.ravel(), bone.ravel(), accel.ravel()]
         if self.knee_hinge:
             parts.append(knee_hinge_residuals(xyz)[0].ravel())
+        if self.cue is not None:
+            parts.append(self._cue_terms(xyz)[0].ravel())
         if self.free_lengths:
             log_scale = params[self.n_points:]
             stature = (STATURE_WEIGHT * lengths).sum() + STATURE_REST_FRACTION * self.height
@@ -252,6 +298,10 @@ class ClipProblem:
         values += [ones, -2.0 * ones, ones]
         if self.knee_hinge:
             values.append(knee_hinge_residuals(xyz)[1].ravel())
+        if self.cue is not None:
+            derivative = self._cue_terms(xyz)[1].reshape(-1, 3)
+            values += [derivative[:, 0], derivative[:, 1], derivative[:, 2],
+                       -derivative[:, 0], -derivative[:, 1], -derivative[:, 2]]
         if self.free_lengths:
             values.append(np.full(len(_UNIQUE), 1.0 / SIGMA_PROPORTION))
             # d stature / d log_scale_u = sum over bones of u of weight * length
@@ -264,10 +314,10 @@ class ClipProblem:
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
                 free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0,
-                knee_hinge=False):
+                knee_hinge=False, cue=None):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
     ``fps`` frames per second; ``knee_hinge``: with the knee-hinge residuals (SolveOptions.
-    refine_knee_hinge).
+    refine_knee_hinge); cue: None or the model depth prior's (depth, weight, ray) (ClipProblem).
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
     docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
@@ -276,7 +326,7 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
                           free_lengths, robust_reprojection=robust, fps=fps,
-                          knee_hinge=knee_hinge)
+                          knee_hinge=knee_hinge, cue=cue)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M

@@ -15,13 +15,13 @@ FOCAL = 900.0
 CENTRE = (479.5, 269.5)
 
 
-def _problem(frames, fps, rng, free_lengths=False, knee_hinge=False):
+def _problem(frames, fps, rng, free_lengths=False, knee_hinge=False, cue=None):
     """A problem over ``frames`` frames whose joints sit 4-6 m in front of the camera."""
     xy = rng.uniform(100.0, 800.0, (frames, len(JOINTS), 2))
     lengths = {name: 0.3 for name, _h, _t in BONES}
     lengths["shoulder_width"] = 0.35
     problem = ClipProblem(xy, np.ones((frames, len(JOINTS))), FOCAL, CENTRE, lengths, 1.75,
-                          free_lengths, fps=fps, knee_hinge=knee_hinge)
+                          free_lengths, fps=fps, knee_hinge=knee_hinge, cue=cue)
     return problem
 
 
@@ -51,6 +51,33 @@ def test_jacobian_matches_finite_differences(free_lengths, knee_hinge):
     rng = np.random.default_rng(2)
     problem = _problem(5, 60.0, rng, free_lengths=free_lengths, knee_hinge=knee_hinge)
     xyz = rng.normal(0.0, 0.4, (5, len(JOINTS), 3))
+    xyz[..., 2] += 5.0
+    params = np.concatenate([xyz.ravel(), rng.normal(0.0, 0.05,
+                                                     problem.n_params - problem.n_points)])
+    analytic = problem.jacobian(params).toarray()
+    numeric = np.empty_like(analytic)
+    step = 1e-6
+    for k in range(problem.n_params):
+        shift = np.zeros(problem.n_params)
+        shift[k] = step
+        numeric[:, k] = (problem.residuals(params + shift)
+                         - problem.residuals(params - shift)) / (2 * step)
+    assert np.abs(analytic - numeric).max() < 1e-4 * np.abs(numeric).max()
+
+
+def test_model_depth_prior_jacobian_matches_finite_differences():
+    """The model depth prior's rows (a cue on most bones, one missing, presence 0.5-1) against
+    central differences, as above."""
+    rng = np.random.default_rng(4)
+    frames = 4
+    depth = rng.uniform(-0.9, 0.9, (frames, len(JOINTS)))
+    depth[:, JOINT_INDEX["wrist_l"]] = np.nan
+    ray = rng.normal(0.0, 0.1, (frames, 3)) + [0.0, 0.0, 1.0]
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    problem = _problem(frames, 30.0, rng, free_lengths=True, knee_hinge=True,
+                       cue=(depth, rng.uniform(0.5, 1.0, frames), ray))
+    assert problem.n_cue == frames * len(BONES)
+    xyz = rng.normal(0.0, 0.4, (frames, len(JOINTS), 3))
     xyz[..., 2] += 5.0
     params = np.concatenate([xyz.ravel(), rng.normal(0.0, 0.05,
                                                      problem.n_params - problem.n_points)])
