@@ -3,8 +3,14 @@
 markers.json   {"image_size": [W, H], "frame": 1, "joints": {"head_top": [x, y], ...}}
 tracks.json    {"image_size": [W, H], "fps": 30, "frames": [1, ..., N],
                 "joints": {name: {"xy": [[x, y], ...], "confidence": [c, ...]}},
-                optional: "model_presence": [p or null, ...],
+                optional, written by the fused tracker (core.fusion):
+                "model_presence": [p or null, ...],      the landmark model's pose presence
+                                                         per frame (null: not run there)
                 "model_3d": {"units": "m", "joints": {name: [[X, Y, Z] or null, ...]}}}
+                                                         the model's 3D of our 16 joints per
+                                                         frame: hips-centred metres, x right,
+                                                         y down, z away from the camera, sides
+                                                         as in "joints" (null: no model there)
 skeleton.json  {"frames": [...], "units": "m", "camera": {"focal_px": f, "principal_point": [cx, cy]},
                 "joints": {name: [[X, Y, Z], ...]}}
 
@@ -46,18 +52,17 @@ class Tracks:
 
     frames: (F,) int64, 1-based frame numbers; xy: (F, 16, 2) float64, pixels;
     confidence: (F, 16) float64 in [0, 1]; image_size: (W, H); fps: float;
-    model_presence: (F,) float64 in [0, 1] or None, the landmark model's pose presence per frame
-    (NaN where it did not run); model_xyz: (F, 16, 3) float64 metres or None, the model's 3D of
-    our joints (hips-centred, image axes: x right, y down, z away from the camera; NaN where
-    absent).
+    model_presence: (F,) float64 or None, the landmark model's pose presence (NaN where it was
+    not run); model_xyz: (F, 16, 3) float64 or None, the model's 3D of our joints in metres,
+    hips-centred, image axes (x right, y down, z away from the camera), NaN where absent.
     """
     image_size: tuple
     fps: float
     frames: np.ndarray
     xy: np.ndarray
     confidence: np.ndarray
-    model_presence: object = None
-    model_xyz: object = None
+    model_presence: np.ndarray = None
+    model_xyz: np.ndarray = None
 
 
 @dataclass
@@ -198,13 +203,44 @@ def tracks_to_dict(tracks):
             "frames": [int(f) for f in tracks.frames], "joints": joints}
     if tracks.model_presence is not None:
         data["model_presence"] = [None if not np.isfinite(p) else round(float(p), 4)
-                                  for p in np.asarray(tracks.model_presence, dtype=np.float64)]
+                                  for p in tracks.model_presence]
     if tracks.model_xyz is not None:
-        xyz = np.asarray(tracks.model_xyz, dtype=np.float64)
         data["model_3d"] = {"units": "m", "joints": {
-            name: [np.round(p, 5).tolist() if np.isfinite(p).all() else None for p in xyz[:, i]]
-            for i, name in enumerate(JOINTS)}}
+            name: [None if not np.all(np.isfinite(p)) else np.round(p, 4).tolist()
+                   for p in tracks.model_xyz[:, i]] for i, name in enumerate(JOINTS)}}
     return data
+
+
+def _model_fields(data, path, n):
+    """The optional model_presence (n,) and model_3d (n, 16, 3) of a tracks file, or None."""
+    presence = xyz = None
+    if "model_presence" in data:
+        values = data["model_presence"]
+        try:
+            presence = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise VidmocapError(f"{path}: 'model_presence' must be numbers or null") from None
+        if presence.shape != (n,):
+            raise VidmocapError(f"{path}: 'model_presence' has {presence.size} values for {n} "
+                                "frames")
+    if "model_3d" in data:
+        joints = data["model_3d"].get("joints") if isinstance(data["model_3d"], dict) else None
+        if not isinstance(joints, dict):
+            raise VidmocapError(f"{path}: 'model_3d' needs 'joints'")
+        xyz = np.full((n, len(JOINTS), 3), np.nan)
+        for i, name in enumerate(JOINTS):
+            points = joints.get(name)
+            if points is None:
+                raise VidmocapError(f"{path}: 'model_3d' joint {name!r} is missing")
+            try:
+                arr = np.array([[np.nan] * 3 if p is None else p for p in points], np.float64)
+            except (TypeError, ValueError):
+                raise VidmocapError(f"{path}: 'model_3d' joint {name!r} is malformed") from None
+            if arr.shape != (n, 3):
+                raise VidmocapError(f"{path}: 'model_3d' joint {name!r} has {len(arr)} points "
+                                    f"for {n} frames")
+            xyz[:, i] = arr
+    return presence, xyz
 
 
 def write_tracks(path, tracks):
@@ -247,46 +283,9 @@ def read_tracks(path):
                 raise VidmocapError(f"{path}: joint {name!r} has a confidence outside [0, 1]")
             conf[:, i] = c
     size = _image_size(data, path) if "image_size" in data else (0, 0)
+    presence, xyz = _model_fields(data, path, n)
     return Tracks(image_size=size, fps=float(data.get("fps", 30.0)), frames=frames.astype(np.int64),
-                  xy=xy, confidence=conf, model_presence=_model_presence(data, path, n),
-                  model_xyz=_model_xyz(data, path, n))
-
-
-def _model_presence(data, path, n):
-    """tracks.json's optional "model_presence": (n,) float64 (NaN for null) or None."""
-    if data.get("model_presence") is None:
-        return None
-    values = data["model_presence"]
-    try:
-        out = np.array([np.nan if p is None else p for p in values], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise VidmocapError(f"{path}: 'model_presence' has a value that is not a number") from None
-    if out.shape != (n,):
-        raise VidmocapError(f"{path}: 'model_presence' has {out.size} values for {n} frames")
-    return out
-
-
-def _model_xyz(data, path, n):
-    """tracks.json's optional "model_3d": (n, 16, 3) float64 metres (NaN for null) or None."""
-    block = data.get("model_3d")
-    if block is None:
-        return None
-    if not isinstance(block, dict) or not isinstance(block.get("joints"), dict):
-        raise VidmocapError(f"{path}: 'model_3d' needs 'joints'")
-    out = np.full((n, len(JOINTS), 3), np.nan)
-    for i, name in enumerate(JOINTS):
-        points = block["joints"].get(name)
-        if points is None:
-            continue
-        try:
-            arr = np.array([[np.nan] * 3 if p is None else p for p in points], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise VidmocapError(f"{path}: 'model_3d' joint {name!r} is malformed") from None
-        if arr.shape != (n, 3):
-            raise VidmocapError(f"{path}: 'model_3d' joint {name!r} has {len(arr)} points for "
-                                f"{n} frames")
-        out[:, i] = arr
-    return out
+                  xy=xy, confidence=conf, model_presence=presence, model_xyz=xyz)
 
 
 def skeleton_to_dict(skeleton):

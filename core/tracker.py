@@ -34,7 +34,7 @@ from collections import deque
 import numpy as np
 
 from .errors import VidmocapError
-from .formats import Tracks
+from .formats import Markers, Tracks
 from .kalman import ConstantAccelerationKalman
 from .limb_fold import fold_hinge
 from .morph_block import (BlockModel, BlockShape, sample_block, search_free_block,
@@ -99,9 +99,12 @@ def stored_precision(tracks):
     them (marker_precision), the confidences at tracks.json's and the add-on's 4 decimals. The
     solve's choices (near or far, the focal length's search) can turn on such digits; the
     command line solves these, as the add-on solves what it reads back from its markers."""
+    presence, model_xyz = tracks.model_presence, tracks.model_xyz
     return Tracks(image_size=tracks.image_size, fps=tracks.fps, frames=tracks.frames.copy(),
                   xy=marker_precision(tracks.xy, tracks.image_size),
-                  confidence=np.round(tracks.confidence, 4))
+                  confidence=np.round(tracks.confidence, 4),
+                  model_presence=None if presence is None else np.round(presence, 4),
+                  model_xyz=None if model_xyz is None else np.round(model_xyz, 4))
 
 
 class TrackingRun:
@@ -521,15 +524,77 @@ class TrackingRun:
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
 
 
+DETECTORS = ("on", "off")
+_MODELS = {}
+
+
+def _landmark_model():
+    """The landmark model, loaded once per process (``core.landmarks``)."""
+    from .landmarks import LandmarkModel, ModelUnreadable, find_model
+    from .landmarks.blazepose import tflite_unsupported
+    # an OpenCV that cannot read TFLite at all makes the model file moot: said before the file
+    reason = tflite_unsupported()
+    if reason:
+        raise ModelUnreadable(reason)
+    path = find_model()
+    if path not in _MODELS:
+        _MODELS[path] = LandmarkModel(path)
+    return _MODELS[path]
+
+
+def _warn_stderr(message):
+    import sys
+    print(f"vidmocap: warning: {message}", file=sys.stderr)
+
+
+def make_run(source, markers, *, first=None, last=None, keyframes=None, detector="on",
+             options=None, warn=None):
+    """The tracking run for ``detector``: "on" the fused tracker (``core.fusion.FusedRun``),
+    "off" the paper's tracker alone (``TrackingRun``, with ``options`` TrackerOptions).
+
+    A missing or corrupt model file is bad input (VidmocapError naming the fetch command).
+    Where this OpenCV cannot read the model, ``warn(message)`` (default: one line on stderr)
+    says so and the paper's tracker runs instead; the run's ``notice`` holds that line (None
+    otherwise). Both runs have ``steps()`` -> (done, total) per frame and ``result()``.
+    """
+    if detector not in DETECTORS:
+        raise VidmocapError(f"detector {detector!r}: expected one of {', '.join(DETECTORS)}")
+    # every path starts from the numbers Blender's markers hold (marker_precision)
+    markers = Markers(image_size=markers.image_size, frame=markers.frame,
+                      xy=marker_precision(markers.xy, source.size))
+    keyframes = {frame: {name: marker_precision(p, source.size) for name, p in points.items()}
+                 for frame, points in (keyframes or {}).items()} or None
+    notice = None
+    if detector == "on":
+        from .landmarks import ModelUnreadable
+        try:
+            model = _landmark_model()
+        except ModelUnreadable as err:
+            notice = f"{err}; tracking with the paper's tracker alone"
+            (warn or _warn_stderr)(notice)
+        else:
+            from .fusion import FusedRun
+            run = FusedRun(source, markers, model=model, first=first, last=last,
+                           keyframes=keyframes)
+            run.notice = None
+            return run
+    run = TrackingRun(source, markers, first=first, last=last, keyframes=keyframes,
+                      options=options if isinstance(options, TrackerOptions) else None)
+    run.notice = notice
+    return run
+
+
 def track_clip(source, markers, *, first=None, last=None, keyframes=None, options=None,
-               progress=None):
+               progress=None, detector="on"):
     """Track the 16 joints from ``markers`` through frames first..last of ``source``.
 
     source: VideoSource; markers: Markers on frame ``first``; keyframes: {frame: {joint: (x, y)}}
-    corrections; options: TrackerOptions; progress: callable(done, total). Returns Tracks.
+    corrections; options: TrackerOptions (the paper's tracker); progress: callable(done, total);
+    detector: "on" the fused tracker with the landmark model, "off" the paper's tracker alone
+    (``make_run``). Returns Tracks.
     """
-    run = TrackingRun(source, markers, first=first, last=last, keyframes=keyframes,
-                      options=options)
+    run = make_run(source, markers, first=first, last=last, keyframes=keyframes,
+                   detector=detector, options=options)
     for done, total in run.steps():
         if progress is not None:
             progress(done, total)

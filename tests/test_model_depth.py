@@ -142,7 +142,7 @@ def test_tracks_model_fields_round_trip(tmp_path, rng):
     assert data["model_3d"]["joints"]["wrist_l"][1] is None
     back = read_tracks(path)
     np.testing.assert_allclose(back.model_presence, presence, atol=1e-4, equal_nan=True)
-    np.testing.assert_allclose(back.model_xyz, xyz, atol=1e-5, equal_nan=True)
+    np.testing.assert_allclose(back.model_xyz, xyz, atol=1e-4, equal_nan=True)
     # a file without the fields reads as None
     del data["model_presence"], data["model_3d"]
     path.write_text(json.dumps(data))
