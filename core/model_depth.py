@@ -20,6 +20,7 @@ is decided by the torso the geometry already solved (``frame_reflection``).
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from .skeleton import BONES, JOINT_INDEX, JOINTS
 
@@ -30,6 +31,9 @@ CUE_CHILD = np.array([JOINT_INDEX[j] for j, _p in CUE_BONES])
 CUE_PARENT = np.array([JOINT_INDEX[p] for _j, p in CUE_BONES])
 # a bone shorter than this in the model's 3D (m) gives no direction
 MIN_MODEL_BONE_M = 0.02
+# the cue's smoothing over time (seconds; 1.5 frames at 30 fps): the model runs frame by frame
+# and its depths jitter; a symmetric Gaussian adds no delay
+CUE_SMOOTH_S = 0.05
 
 
 @dataclass
@@ -42,12 +46,27 @@ class ModelCue:
 
 
 def cue_from_tracks(tracks):
-    """The ModelCue of core.formats.Tracks carrying model_xyz, else None."""
+    """The ModelCue of core.formats.Tracks carrying model_xyz, else None: its depths smoothed
+    over CUE_SMOOTH_S at the clip's frame rate (smooth_over_frames)."""
     model_xyz = getattr(tracks, "model_xyz", None)
     if model_xyz is None:
         return None
-    return ModelCue(depth=relative_depths(model_xyz), torso=torso_cue(model_xyz),
+    sigma = CUE_SMOOTH_S * float(tracks.fps)
+    return ModelCue(depth=smooth_over_frames(relative_depths(model_xyz), sigma),
+                    torso=smooth_over_frames(torso_cue(model_xyz), sigma),
                     weight=cue_weights(getattr(tracks, "model_presence", None), len(model_xyz)))
+
+
+def smooth_over_frames(values, sigma_frames):
+    """Values (F, K) smoothed over frames by a Gaussian of ``sigma_frames``, NaNs left out of
+    the mean (a frame whose neighbours are all NaN stays NaN): (F, K)."""
+    if sigma_frames <= 0 or len(values) < 2:
+        return values
+    known = np.isfinite(values)
+    total = gaussian_filter1d(np.where(known, values, 0.0), sigma_frames, axis=0, mode="nearest")
+    weight = gaussian_filter1d(known.astype(np.float64), sigma_frames, axis=0, mode="nearest")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(known | (weight > 0.05), total / weight, np.nan)
 
 
 def relative_depths(model_xyz):

@@ -53,7 +53,7 @@ LSMR_ITERATIONS = 20
 # reconstruction.md, round 6), 0.2 and 0.5 were no better
 SIGMA_KNEE_HINGE = 0.3
 # the model depth prior's scale (relative depth, d . r / |d|)
-SIGMA_MODEL_DEPTH = 0.3
+SIGMA_MODEL_DEPTH = 0.5
 # step (m) of the knee hinge's central differences
 HINGE_STEP_M = 1e-6
 # each leg's hinge joints: the hips (the hinge's nominal axis; the leg's own hip is the first
