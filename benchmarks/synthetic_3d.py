@@ -3,6 +3,7 @@ bench's four clips.
 
     python benchmarks/synthetic_3d.py
     python benchmarks/synthetic_3d.py --timing    # seconds to solve a 300-frame walk
+                                                  # (also with a landmark-model cue)
 
 Seven clips (core.synthetic's walk, run and wave motions, seed 11, 90 frames at 30 fps, a
 1.7 m body, a 900 px camera looking at the path's middle from 3.5-9 m, 1 px of seeded
@@ -11,6 +12,7 @@ method; prints mpjpe / pa_mpjpe (mm) per clip and their averages.
 """
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -55,13 +57,17 @@ def synthetic_clip(motion, keywords, distance_m, frames=FRAMES):
 
 def timing(frames=300):
     """Print the wall and CPU seconds of solving a ``frames``-frame sideways walk, with the
-    focal length given and estimated."""
-    tracks, _truth = synthetic_clip(walk_motion, dict(heading_deg=90.0, speed_mps=1.0), 6.0,
-                                    frames=frames)
-    for label, camera in (("focal given", CameraSpec(focal_px=FOCAL_PX)),
-                          ("focal estimated", None)):
+    focal length given and estimated, and given with a landmark-model cue (the true 3D,
+    hips-centred, as tracks.json's model_3d)."""
+    tracks, truth = synthetic_clip(walk_motion, dict(heading_deg=90.0, speed_mps=1.0), 6.0,
+                                   frames=frames)
+    cued = dataclasses.replace(tracks, model_presence=np.ones(frames),
+                               model_xyz=truth - truth[:, [3]])
+    for label, camera, clip in (("focal given", CameraSpec(focal_px=FOCAL_PX), tracks),
+                                ("focal estimated", None, tracks),
+                                ("focal given, model cue", CameraSpec(focal_px=FOCAL_PX), cued)):
         wall, cpu = time.perf_counter(), time.process_time()
-        solve(tracks, camera=camera, height_m=HEIGHT_M)
+        solve(clip, camera=camera, height_m=HEIGHT_M)
         print(f"{frames} frames, {label}: {time.perf_counter() - wall:.1f} s wall, "
               f"{time.process_time() - cpu:.1f} s CPU", flush=True)
 
