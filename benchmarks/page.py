@@ -357,7 +357,11 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
               "height above the lower ankle (world Z), divided by 0.961 (the ankle joint sits "
               "0.039 of the height above the floor in core.skeleton's proportions); column "
               "height_m. The row \"full, default height 1.75 m\" solves at the solver's default "
-              "height instead: what a wrong height costs.", ""]
+              "height instead: what a wrong height costs.", "",
+              "Per clip over every render, with the landmark model's depth cue, the focal "
+              "length estimated against the true one, and BlazePose's own 3D alone: "
+              "[benchmark-3d.md](benchmark-3d.md) (`python benchmarks/reconstruction_clips.py "
+              "--work DIR`).", ""]
     lines += _table_3d(rows_3d, context)
     lines += ["", "## Retargeting and foot contact (issue 5; `benchmarks/retarget.py`)", "",
               "The clip's ground-truth joints (gt.json, world, Z up) retargeted with "
