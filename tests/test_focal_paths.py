@@ -54,8 +54,12 @@ def test_command_line_and_blender_batch_estimate_the_same_focal(case, addon, tmp
     clip_path, markers_path = str(case / "clip.mp4"), str(case / "markers.json")
     # what `python -m core run` solves
     tracks = stored_precision(track_clip(open_video(clip_path), read_markers(markers_path)))
-    core_focal = solve(tracks, camera=None, height_m=1.75).focal_px
+    core_skeleton = solve(tracks, camera=None, height_m=1.75)
     summary = pipeline.convert(bpy.context, clip_path, markers_path, str(tmp_path / "out.blend"),
-                               height_m=1.75)
-    # the batch solves what it reads back from Blender's markers: the same numbers
-    assert summary["focal_px"] == core_focal
+                               height_m=1.75, foot_contact=False)
+    # the batch solves what it reads back from Blender's markers and its tracking state (the
+    # landmark model's 3D included): the same numbers, the same focal and the same skeleton
+    assert summary["focal_px"] == core_skeleton.focal_px
+    assert (tracks.model_xyz is None) == (clip_data.read_tracks(
+        bpy.data.movieclips[0]).model_xyz is None)
+    np.testing.assert_allclose(summary["skeleton"].xyz, core_skeleton.xyz, atol=1e-4)

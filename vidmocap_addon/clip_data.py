@@ -239,8 +239,32 @@ def read_tracks(clip, *, fps=None):
             else:
                 conf[i, j] = 0.0 if mute else 1.0
     video_frames = np.asarray(frames, dtype=np.int64) + clip.frame_offset
+    presence, model_xyz = model_lookup(clip, frames)
     return formats.Tracks(image_size=size, fps=float(fps or clip.fps or 30.0), frames=video_frames,
-                          xy=pixels_from_co(co, size), confidence=conf)
+                          xy=pixels_from_co(co, size), confidence=conf,
+                          model_presence=presence, model_xyz=model_xyz)
+
+
+def model_lookup(clip, frames):
+    """The last run's landmark-model 3D on clip ``frames``: ((n,) presence, (n, 16, 3) m), NaN
+    where absent, or (None, None) when the run recorded none (the paper's tracker alone)."""
+    state = load_state(clip)
+    if not state.get("model"):
+        return None, None
+    n_joints = len(skeleton_model().JOINTS)
+    by_frame = {int(f): m for f, m in zip(state.get("frames", ()), state["model"]) if m}
+    presence = np.full(len(frames), np.nan)
+    xyz = np.full((len(frames), n_joints, 3), np.nan)
+    for i, frame in enumerate(frames):
+        entry = by_frame.get(int(frame))
+        if entry is None:
+            continue
+        if entry.get("presence") is not None:
+            presence[i] = entry["presence"]
+        for j, point in enumerate(entry.get("xyz") or ()):
+            if point is not None:
+                xyz[i, j] = point
+    return presence, xyz
 
 
 def finite_confidence(confidence):
@@ -281,9 +305,22 @@ def merge_state(clip, tracks, keyframes_used):
     """Record a run's confidences (merged over frames tracked before) and the keyframes it used."""
     state = load_state(clip)
     by_frame = {int(f): c for f, c in zip(state.get("frames", ()), state.get("confidence", ()))}
-    for frame, conf in zip(np.asarray(tracks.frames) - clip.frame_offset,
-                           finite_confidence(tracks.confidence)):
+    model = {int(f): m for f, m in zip(state.get("frames", ()), state.get("model", ()))}
+    presence, model_xyz = tracks.model_presence, tracks.model_xyz
+    for k, (frame, conf) in enumerate(zip(np.asarray(tracks.frames) - clip.frame_offset,
+                                          finite_confidence(tracks.confidence))):
         by_frame[int(frame)] = np.round(conf, 4).tolist()
+        model.pop(int(frame), None)
+        if model_xyz is not None:
+            # the landmark model's 3D, as tracks.json holds it (4 decimals, null where absent)
+            p = presence[k] if presence is not None else np.nan
+            model[int(frame)] = {
+                "presence": float(np.round(p, 4)) if np.isfinite(p) else None,
+                "xyz": [np.round(v, 4).tolist() if np.isfinite(v).all() else None
+                        for v in model_xyz[k]]}
     frames = sorted(by_frame)
-    save_state(clip, {"frames": frames, "confidence": [by_frame[f] for f in frames],
-                      "keyframes": {str(f): pts for f, pts in keyframes_used.items()}})
+    state = {"frames": frames, "confidence": [by_frame[f] for f in frames],
+             "keyframes": {str(f): pts for f, pts in keyframes_used.items()}}
+    if model:
+        state["model"] = [model.get(f) for f in frames]
+    save_state(clip, state)
