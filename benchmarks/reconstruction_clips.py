@@ -9,9 +9,10 @@ For every case with 3D truth (real-goalkeeper has none), from two sources of 2D:
   joints (benchmarks/model_cue.py), so the rows measure the solve, not the tracker;
 - "tracked": our fused tracker's tracks (core.tracker.track_clip, detector on, at their stored
   precision), cached in WORK/CASE/fused.tracks.json, carrying the model's 3D as it tracked.
-Each source is solved as today (the model's fields dropped), with the cue at the true focal
-length, with the focal length estimated (its estimate beside the true one) and with the focal
-estimated at the default height 1.75 m. The subject's height is otherwise the actor's stature
+From true 2D each case is solved as today (the model's fields dropped), with the cue at the true
+focal length, with the focal length estimated (its estimate beside the true one) and with the
+focal estimated at the default height 1.75 m; from our tracks with the cue at the true focal and
+with the focal estimated at the default height (the end-to-end targets' rows). The subject's height is otherwise the actor's stature
 (benchmarks.reconstruction.actor_stature_m). The anchor "BlazePose alone" is the model's world
 landmarks, Procrustes-aligned per frame on the 12 limb joints (pa only: it has no camera).
 Results go to WORK/reconstruction_clips.json and the page --out (generated; never edit by hand).
@@ -78,11 +79,14 @@ def model_alone_pa_mm(model_xyz, true_xyz):
     return float(np.mean(errors) * 1000) if errors else None
 
 
-def solve_rows(case, tracks, source, height_m):
-    """One row per VARIANTS entry for ``tracks``: mpjpe, pa, accel (mm), focal_px, seconds."""
+def solve_rows(case, tracks, source, height_m, variants=None):
+    """One row per VARIANTS entry (or those keyed in ``variants``) for ``tracks``: mpjpe, pa,
+    accel (mm), focal_px, seconds."""
     rows = []
     plain = dataclasses.replace(tracks, model_presence=None, model_xyz=None)
     for key, _label, with_cue, focal_given, default_height in VARIANTS:
+        if variants is not None and key not in variants:
+            continue
         camera = CameraSpec(focal_px=case.camera["focal_px"]) if focal_given else None
         start = time.perf_counter()
         try:
@@ -99,18 +103,25 @@ def solve_rows(case, tracks, source, height_m):
     return rows
 
 
-def run_case(case, work, *, tracked=True, log=print):
-    """Every row of one case, and its anchor row."""
+# the tracked rows solved (the end-to-end targets' rows; the others are the gt-2d rows')
+TRACKED_VARIANTS = ("cue", "cue_focal_1.75")
+
+
+def run_case(case, work, source, *, log=print):
+    """The rows of one case from one source ("gt-2d": with the anchor row; "tracked")."""
     height = actor_stature_m(case.folder) or DEFAULT_HEIGHT_M
-    gt = model_cue_tracks(case, work)
-    rows = [{"case": case.name, "source": "gt-2d", "variant": "blazepose_alone",
-             "pa_mpjpe_mm": round(model_alone_pa_mm(gt.model_xyz, case.true_xyz), 2),
-             "true_focal_px": round(float(case.camera["focal_px"]), 1), "height_m": round(height, 3)}]
-    rows += solve_rows(case, gt, "gt-2d", height)
-    if tracked:
-        rows += solve_rows(case, fused_tracks(case, work), "tracked", height)
+    if source == "gt-2d":
+        gt = model_cue_tracks(case, work)
+        rows = [{"case": case.name, "source": "gt-2d", "variant": "blazepose_alone",
+                 "pa_mpjpe_mm": round(model_alone_pa_mm(gt.model_xyz, case.true_xyz), 2),
+                 "true_focal_px": round(float(case.camera["focal_px"]), 1),
+                 "height_m": round(height, 3)}]
+        rows += solve_rows(case, gt, "gt-2d", height)
+    else:
+        rows = solve_rows(case, fused_tracks(case, work), "tracked", height,
+                          variants=TRACKED_VARIANTS)
     log(f"{case.name}: " + ", ".join(f"{r['source']}/{r['variant']} {r.get('mpjpe_mm', '-')}"
-                                     for r in rows[1:]))
+                                     for r in rows if r["variant"] != "blazepose_alone"))
     return rows
 
 
@@ -187,17 +198,17 @@ def main(argv=None):
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "benchmark-3d.md"))
     args = parser.parse_args(argv)
     only = {n for n in args.only.split(",") if n}
+    cases = [case for case in map(load_case, find_cases(args.clips))
+             if case.true_xyz is not None and (not only or case.name in only)]
     rows = []
-    for folder in find_cases(args.clips):
-        case = load_case(folder)
-        if case.true_xyz is None or (only and case.name not in only):
-            continue
-        rows += run_case(case, args.work, tracked=not args.skip_tracked,
-                         log=lambda line: print(line, flush=True))
-    with open(os.path.join(args.work, RESULTS_FILE), "w", encoding="utf-8") as f:
-        json.dump(rows, f, indent=1)
-    with open(args.out, "w", encoding="utf-8") as f:
-        f.write("\n".join(render(rows)) + "\n")
+    # every case from true 2D first, then from our tracks; the page is rewritten after each
+    for source in ("gt-2d",) + (() if args.skip_tracked else ("tracked",)):
+        for case in cases:
+            rows += run_case(case, args.work, source, log=lambda line: print(line, flush=True))
+            with open(os.path.join(args.work, RESULTS_FILE), "w", encoding="utf-8") as f:
+                json.dump(rows, f, indent=1)
+            with open(args.out, "w", encoding="utf-8") as f:
+                f.write("\n".join(render(rows)) + "\n")
 
 
 if __name__ == "__main__":
