@@ -62,13 +62,15 @@ def run_command(args):
     from .formats import check_marker_image_size, read_markers, write_tracks
     from .progress import StderrProgress
     from .reconstruct import check_tracks
-    from .tracker import stored_precision, track_clip
+    from .tracker import marker_precision, stored_precision, track_clip
     from .video import open_video
 
     camera_from_args(args)
     source = open_video(args.clip)
     markers = read_markers(args.markers)
     check_marker_image_size(markers, source.size, args.markers)
+    # the add-on's markers are float32: track and solve the numbers it holds (one path)
+    markers.xy = marker_precision(markers.xy, markers.image_size)
     tracks = stored_precision(track_clip(source, markers, progress=StderrProgress("track"),
                                          detector=args.detector))
     check_tracks(tracks)

@@ -34,7 +34,7 @@ from collections import deque
 import numpy as np
 
 from .errors import VidmocapError
-from .formats import Markers, Tracks
+from .formats import Tracks
 from .kalman import ConstantAccelerationKalman
 from .limb_fold import fold_hinge
 from .morph_block import (BlockModel, BlockShape, sample_block, search_free_block,
@@ -84,8 +84,8 @@ def marker_precision(xy, image_size):
     coordinates (x + 1/2) / W and 1 - (y + 1/2) / H stored as float32, read back as pixels.
 
     The tracker's choices can turn on a hundred-thousandth of a pixel in the markers; the
-    add-on's markers live in float32, so every path (the command line, the benchmarks, Blender)
-    starts from the same numbers and gives the same tracks, and the same solve.
+    add-on's markers live in float32, so the command line (core run) tracks from these numbers
+    and gives the add-on's tracks, and its solve.
     """
     w, h = image_size
     xy = np.asarray(xy, np.float64)
@@ -137,10 +137,9 @@ class TrackingRun:
                 if name not in JOINT_INDEX:
                     raise VidmocapError(f"keyframe {frame}: unknown joint {name!r}")
             if self.first <= int(frame) <= self.last and points:
-                self.keyframes[int(frame)] = {
-                    JOINT_INDEX[n]: marker_precision(np.asarray(p, np.float64), source.size)
-                    for n, p in points.items()}
-        self.markers_xy = marker_precision(np.asarray(markers.xy, np.float64), source.size)
+                self.keyframes[int(frame)] = {JOINT_INDEX[n]: np.asarray(p, np.float64)
+                                              for n, p in points.items()}
+        self.markers_xy = np.asarray(markers.xy, np.float64).copy()
         self._limit = np.array(source.size, np.float64) - 0.5  # last pixel centre + 1/2
         for j, p in self.keyframes.get(self.first, {}).items():
             self.markers_xy[j] = p
@@ -559,11 +558,6 @@ def make_run(source, markers, *, first=None, last=None, keyframes=None, detector
     """
     if detector not in DETECTORS:
         raise VidmocapError(f"detector {detector!r}: expected one of {', '.join(DETECTORS)}")
-    # every path starts from the numbers Blender's markers hold (marker_precision)
-    markers = Markers(image_size=markers.image_size, frame=markers.frame,
-                      xy=marker_precision(markers.xy, source.size))
-    keyframes = {frame: {name: marker_precision(p, source.size) for name, p in points.items()}
-                 for frame, points in (keyframes or {}).items()} or None
     notice = None
     if detector == "on":
         from .landmarks import ModelUnreadable

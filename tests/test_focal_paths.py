@@ -1,8 +1,8 @@
 """One clip, one focal length: the command line's path (core.tracker + core.reconstruct) and the
 headless Blender batch (vidmocap_addon.pipeline.convert) estimate the same focal length.
 
-Blender keeps its markers as float32 normalised coordinates; the tracker holds every path's
-markers at that precision (core.tracker.marker_precision), since its choices can turn on a
+Blender keeps its markers as float32 normalised coordinates; the command line holds its
+markers at that precision (core.tracker.marker_precision), since the tracker's choices can turn on a
 hundred-thousandth of a pixel (bench walk: 3e-5 px in the frame-one markers moved the tracks by
 45 px and the estimated focal from 804 to 689 px); and the command line solves its tracks at
 the precision they are stored at (core.tracker.stored_precision), as the batch solves what it
@@ -52,8 +52,10 @@ def test_marker_precision_is_blenders(rng):
 
 def test_command_line_and_blender_batch_estimate_the_same_focal(case, addon, tmp_path):
     clip_path, markers_path = str(case / "clip.mp4"), str(case / "markers.json")
-    # what `python -m core run` solves
-    tracks = stored_precision(track_clip(open_video(clip_path), read_markers(markers_path)))
+    # what `python -m core run` tracks and solves (core.cli_solve.run_command)
+    markers = read_markers(markers_path)
+    markers.xy = marker_precision(markers.xy, markers.image_size)
+    tracks = stored_precision(track_clip(open_video(clip_path), markers))
     core_skeleton = solve(tracks, camera=None, height_m=1.75)
     summary = pipeline.convert(bpy.context, clip_path, markers_path, str(tmp_path / "out.blend"),
                                height_m=1.75, foot_contact=False)
