@@ -108,14 +108,16 @@ def run_command(args):
     from .key_triangle import KEY_INDEX
     from .progress import StderrProgress
     from .reconstruct import check_tracks
-    from .tracker import track_clip
+    from .tracker import marker_precision, stored_precision, track_clip
 
     camera, frames = check_run_options(args)
     source, markers, first, last, _keys = open_track_inputs(args.clip, args.markers, frames)
     # the key triangle of the solve is the markers' own (frame one of the tracks is the markers)
     check_key_triangle(markers.xy[KEY_INDEX], markers.frame)
-    tracks = track_clip(source, markers, first=first, last=last, progress=StderrProgress("track"),
-                        detector=args.detector)
+    # the add-on's markers are float32: track and solve the numbers it holds (one path)
+    markers.xy = marker_precision(markers.xy, markers.image_size)
+    tracks = stored_precision(track_clip(source, markers, first=first, last=last,
+                                         progress=StderrProgress("track"), detector=args.detector))
     check_tracks(tracks)
     skeleton = solve_tracks(tracks, camera, args)
     # every file after the whole work succeeded: a failed solve leaves no tracks.json behind

@@ -82,6 +82,34 @@ class _PartState:
         return self.typical_d if self.typical_d is not None else fallback
 
 
+def marker_precision(xy, image_size):
+    """Pixels (..., 2) float64 held at the precision of a Blender marker: its normalised
+    coordinates (x + 1/2) / W and 1 - (y + 1/2) / H stored as float32, read back as pixels.
+
+    The tracker's choices can turn on a hundred-thousandth of a pixel in the markers; the
+    add-on's markers live in float32, so the command line (core run) tracks from these numbers
+    and gives the add-on's tracks, and its solve.
+    """
+    w, h = image_size
+    xy = np.asarray(xy, np.float64)
+    co_x = ((xy[..., 0] + 0.5) / w).astype(np.float32).astype(np.float64)
+    co_y = (1.0 - (xy[..., 1] + 0.5) / h).astype(np.float32).astype(np.float64)
+    return np.stack([co_x * w - 0.5, (1.0 - co_y) * h - 0.5], axis=-1)
+
+
+def stored_precision(tracks):
+    """Tracks held at the precision they are stored at: the points as Blender's markers hold
+    them (marker_precision), the confidences at tracks.json's and the add-on's 4 decimals. The
+    solve's choices (near or far, the focal length's search) can turn on such digits; the
+    command line solves these, as the add-on solves what it reads back from its markers."""
+    presence, model_xyz = tracks.model_presence, tracks.model_xyz
+    return Tracks(image_size=tracks.image_size, fps=tracks.fps, frames=tracks.frames.copy(),
+                  xy=marker_precision(tracks.xy, tracks.image_size),
+                  confidence=np.round(tracks.confidence, 4),
+                  model_presence=None if presence is None else np.round(presence, 4),
+                  model_xyz=None if model_xyz is None else np.round(model_xyz, 4))
+
+
 class TrackingRun:
     """A tracking job that can be stepped (a Blender modal operator) or run through.
 
