@@ -14,6 +14,7 @@ on that clip with KilledWorker); a task that raises an unexpected exception is r
 
 import contextlib
 import logging
+import os
 import uuid
 
 from . import batch
@@ -49,6 +50,7 @@ def open_engine(*, workers=None, scheduler=None):
                                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                    silence_logs=logging.CRITICAL)
             client = Client(cluster)
+        _share_cores_per_host(client)
     except (OSError, TimeoutError) as err:
         if cluster is not None:
             cluster.close()
@@ -60,6 +62,24 @@ def open_engine(*, workers=None, scheduler=None):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _share_cores(workers):
+    """In a worker process, one of ``workers`` on its machine: OpenCV's threads at the machine's
+    share of cores per worker, so the workers do not fight over the cores (OpenCV's default is
+    every core in every process; a serial run keeps them all)."""
+    import cv2
+
+    cv2.setNumThreads(max(1, (os.cpu_count() or 1) // workers))
+
+
+def _share_cores_per_host(client):
+    """Give every worker its machine's share of cores (workers counted per host)."""
+    hosts = {}
+    for address, info in client.scheduler_info().get("workers", {}).items():
+        hosts.setdefault(info.get("host", address), []).append(address)
+    for addresses in hosts.values():
+        client.run(_share_cores, len(addresses), workers=addresses)
 
 
 def _call(convert, job):
