@@ -51,7 +51,8 @@ OUTPUT_OPTIONS = ("blend", "bvh", "fbx", "retarget", "in_place", "foot_contact",
 def find_clips(folder):
     """[(name, clip path, markers path)] of the clips in ``folder`` that have markers beside them:
     CASE/clip.* (or CASE/frames/) with CASE/markers.json, or NAME.ext with NAME.markers.json (the
-    folder form of ``blender -b -c vidmocap run``). Sorted by name."""
+    folder form of ``blender -b -c vidmocap run``). Sorted by name. A folder that is itself one
+    case (its own markers.json beside its clip) is that one clip."""
     def case_in(path):
         if not os.path.isfile(os.path.join(path, "markers.json")):
             return None
@@ -60,6 +61,10 @@ def find_clips(folder):
         movies = sorted(f for f in os.listdir(path) if f.lower().endswith(MOVIE_EXTENSIONS))
         return os.path.join(path, movies[0]) if movies else None
 
+    own = case_in(folder)
+    if own:
+        name = os.path.basename(os.path.normpath(folder))
+        return [(name, own, os.path.join(folder, "markers.json"))]
     cases = []
     for entry in sorted(os.listdir(folder)):
         path = os.path.join(folder, entry)

@@ -52,6 +52,7 @@ from .track_plan import PARTS, STAGES, anatomical_length
 from .trunk_rise import RiseLimit
 from .track_geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
                              to_trunk, trunk_frame, unit)
+from .track_inputs import run_inputs
 from .tracker_options import TrackerOptions
 
 HEAD_TOP = JOINT_INDEX["head_top"]
@@ -126,26 +127,9 @@ class TrackingRun:
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
         self.source = source
         self.options = options or TrackerOptions()
-        self.first, self.last = source.frame_range(markers.frame if first is None else first, last)
-        if markers.frame != self.first:
-            raise VidmocapError(f"markers are on frame {markers.frame}, but tracking starts on "
-                                f"frame {self.first}")
-        if tuple(markers.image_size) != tuple(source.size):
-            raise VidmocapError(f"markers are for a {markers.image_size[0]}x"
-                                f"{markers.image_size[1]} image, the clip is "
-                                f"{source.size[0]}x{source.size[1]}")
-        self.keyframes = {}
-        for frame, points in (keyframes or {}).items():
-            for name in points:
-                if name not in JOINT_INDEX:
-                    raise VidmocapError(f"keyframe {frame}: unknown joint {name!r}")
-            if self.first <= int(frame) <= self.last and points:
-                self.keyframes[int(frame)] = {JOINT_INDEX[n]: np.asarray(p, np.float64)
-                                              for n, p in points.items()}
-        self.markers_xy = np.asarray(markers.xy, np.float64).copy()
+        self.first, self.last, self.keyframes, self.markers_xy = run_inputs(
+            source, markers, first=first, last=last, keyframes=keyframes)
         self._limit = np.array(source.size, np.float64) - 0.5  # last pixel centre + 1/2
-        for j, p in self.keyframes.get(self.first, {}).items():
-            self.markers_xy[j] = p
         self.frames = []
         self.xy = []
         self.confidence = []

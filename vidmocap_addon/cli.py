@@ -30,7 +30,6 @@ import bpy
 from . import export, pipeline
 from .core_access import core_module, vidmocap_error
 
-MOVIE_EXTENSIONS = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".ogv")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -77,32 +76,9 @@ def build_parser():
 
 
 def find_cases(folder):
-    """[(name, clip path, markers path)] of the clips in ``folder`` with a markers file beside."""
-    def case_in(path):
-        if not os.path.isfile(os.path.join(path, "markers.json")):
-            return None
-        if os.path.isdir(os.path.join(path, "frames")):
-            return os.path.join(path, "frames")
-        movies = sorted(f for f in os.listdir(path) if f.lower().endswith(MOVIE_EXTENSIONS))
-        return os.path.join(path, movies[0]) if movies else None
-
-    own = case_in(folder)
-    if own:
-        name = os.path.basename(os.path.normpath(folder))
-        return [(name, own, os.path.join(folder, "markers.json"))]
-    cases = []
-    for entry in sorted(os.listdir(folder)):
-        path = os.path.join(folder, entry)
-        if os.path.isdir(path):
-            clip = case_in(path)
-            if clip:
-                cases.append((entry, clip, os.path.join(path, "markers.json")))
-        elif entry.lower().endswith(MOVIE_EXTENSIONS):
-            stem = os.path.splitext(entry)[0]
-            markers = os.path.join(folder, f"{stem}.markers.json")
-            if os.path.isfile(markers):
-                cases.append((stem, path, markers))
-    return cases
+    """[(name, clip path, markers path)] of the clips in ``folder`` with a markers file beside
+    (core.batch.find_clips: the same rule as ``python -m core batch``)."""
+    return core_module("batch").find_clips(folder)
 
 
 # option, its file in the folder form (D/NAME + this), the ending its file name must have
