@@ -15,6 +15,20 @@ def rng():
     return np.random.default_rng(20261214)
 
 
+@pytest.fixture(scope="session")
+def landmark_model():
+    """The landmark model, loaded once (core.landmarks.LandmarkModel): fetched if need be,
+    and the test skipped only where it cannot be fetched."""
+    from core.errors import VidmocapError
+    from core.landmarks import LandmarkModel
+    from core.landmarks import model
+
+    try:
+        return LandmarkModel(model.fetch_model())
+    except VidmocapError as err:
+        pytest.skip(f"the landmark model cannot be fetched here: {err}")
+
+
 @pytest.fixture
 def repo_root():
     return REPO

@@ -301,15 +301,6 @@ def test_the_extension_build_stages_the_model_and_its_licence(tmp_path, monkeypa
 # -- the whole run on synthetic renders (needs the model) -----------------------------------------
 
 @pytest.fixture(scope="module")
-def landmark_model():
-    from core.landmarks import LandmarkModel
-    try:
-        return LandmarkModel(model_file.fetch_model())
-    except VidmocapError as err:
-        pytest.skip(f"the landmark model cannot be fetched here: {err}")
-
-
-@pytest.fixture(scope="module")
 def walk_case(tmp_path_factory):
     from core.synthetic import render_case
     return render_case(tmp_path_factory.mktemp("walk"), motion="walk", n_frames=10,

@@ -21,14 +21,6 @@ PAIRS = {"shoulder_l": "left_shoulder", "shoulder_r": "right_shoulder", "elbow_l
          "ankle_l": "left_ankle", "ankle_r": "right_ankle"}
 
 
-@pytest.fixture(scope="module")
-def landmark_model():
-    try:
-        return LandmarkModel(model_file.fetch_model())
-    except VidmocapError as err:
-        pytest.skip(f"the landmark model cannot be fetched here: {err}")
-
-
 def test_crop_round_trip_and_corners(rng):
     for _ in range(20):
         crop = Crop(tuple(rng.uniform(0, 500, 2)), float(rng.uniform(20, 400)),

@@ -25,6 +25,24 @@ def _problem(frames, fps, rng, free_lengths=False, knee_hinge=False, cue=None):
     return problem
 
 
+def _assert_jacobian_matches(problem, frames, rng):
+    """The problem's analytic Jacobian at a random pose (5 m in front of the camera) against
+    central differences: within 1e-4 relative to its largest entry."""
+    xyz = rng.normal(0.0, 0.4, (frames, len(JOINTS), 3))
+    xyz[..., 2] += 5.0
+    params = np.concatenate([xyz.ravel(), rng.normal(0.0, 0.05,
+                                                     problem.n_params - problem.n_points)])
+    analytic = problem.jacobian(params).toarray()
+    numeric = np.empty_like(analytic)
+    step = 1e-6
+    for k in range(problem.n_params):
+        shift = np.zeros(problem.n_params)
+        shift[k] = step
+        numeric[:, k] = (problem.residuals(params + shift)
+                         - problem.residuals(params - shift)) / (2 * step)
+    assert np.abs(analytic - numeric).max() < 1e-4 * np.abs(numeric).max()
+
+
 @pytest.mark.parametrize("fps", [24.0, 30.0, 60.0])
 def test_smooth_motion_residual_is_an_acceleration_in_m_per_s2(fps):
     """Every joint accelerates at 2 m/s^2 along x: the smooth-motion residuals are
@@ -50,19 +68,7 @@ def test_jacobian_matches_finite_differences(free_lengths, knee_hinge):
     problem of 5 frames at 60 fps: within 1e-4 relative to its largest entry."""
     rng = np.random.default_rng(2)
     problem = _problem(5, 60.0, rng, free_lengths=free_lengths, knee_hinge=knee_hinge)
-    xyz = rng.normal(0.0, 0.4, (5, len(JOINTS), 3))
-    xyz[..., 2] += 5.0
-    params = np.concatenate([xyz.ravel(), rng.normal(0.0, 0.05,
-                                                     problem.n_params - problem.n_points)])
-    analytic = problem.jacobian(params).toarray()
-    numeric = np.empty_like(analytic)
-    step = 1e-6
-    for k in range(problem.n_params):
-        shift = np.zeros(problem.n_params)
-        shift[k] = step
-        numeric[:, k] = (problem.residuals(params + shift)
-                         - problem.residuals(params - shift)) / (2 * step)
-    assert np.abs(analytic - numeric).max() < 1e-4 * np.abs(numeric).max()
+    _assert_jacobian_matches(problem, 5, rng)
 
 
 def test_model_depth_prior_jacobian_matches_finite_differences():
@@ -77,19 +83,7 @@ def test_model_depth_prior_jacobian_matches_finite_differences():
     problem = _problem(frames, 30.0, rng, free_lengths=True, knee_hinge=True,
                        cue=(depth, rng.uniform(0.5, 1.0, frames), ray))
     assert problem.n_cue == frames * len(BONES)
-    xyz = rng.normal(0.0, 0.4, (frames, len(JOINTS), 3))
-    xyz[..., 2] += 5.0
-    params = np.concatenate([xyz.ravel(), rng.normal(0.0, 0.05,
-                                                     problem.n_params - problem.n_points)])
-    analytic = problem.jacobian(params).toarray()
-    numeric = np.empty_like(analytic)
-    step = 1e-6
-    for k in range(problem.n_params):
-        shift = np.zeros(problem.n_params)
-        shift[k] = step
-        numeric[:, k] = (problem.residuals(params + shift)
-                         - problem.residuals(params - shift)) / (2 * step)
-    assert np.abs(analytic - numeric).max() < 1e-4 * np.abs(numeric).max()
+    _assert_jacobian_matches(problem, frames, rng)
 
 
 def test_knee_hinge_sine_is_the_shins_angle_out_of_the_hinge_plane():
