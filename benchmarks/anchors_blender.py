@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from core.errors import VidmocapError
-from core.formats import Tracks
+from core.io.formats import Tracks
 
 SETTINGS = {
     "default": {"pattern": 21, "search": 71, "motion_model": "Loc", "pattern_match": "KEYFRAME",
@@ -76,7 +76,7 @@ def _read_tracks(clip, names, first, last, width, height):
 
 
 def track_blender(clip_path, markers, setting):
-    """Track markers (core.formats.Markers) through the clip with SETTINGS[setting].
+    """Track markers (core.io.formats.Markers) through the clip with SETTINGS[setting].
 
     Returns (Tracks, timings): timings {"wall_seconds", "cpu_seconds"} of the warm run of
     ``track_markers`` (frames already decoded; CPU time of all of Blender's threads) and

@@ -9,7 +9,7 @@ re-acquired: it keeps its last position with confidence 0, as a point tracker's 
 import cv2
 import numpy as np
 
-from core.formats import Tracks
+from core.io.formats import Tracks
 
 WINDOW = (21, 21)
 MAX_LEVEL = 2
@@ -20,7 +20,7 @@ FB_MAX_PX = 1.0  # the round-trip test of OpenCV's own samples/python/lk_track.p
 def track_lk(source, markers):
     """Track the 16 markers through every frame of source (from markers.frame to the end).
 
-    source: a core.video.VideoSource-like object; markers: core.formats.Markers.
+    source: a core.io.video.VideoSource-like object; markers: core.io.formats.Markers.
     Returns Tracks (confidence 1 while a point lives, 0 once it is lost).
     """
     first, last = source.frame_range(markers.frame, None)

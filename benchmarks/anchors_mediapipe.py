@@ -6,7 +6,7 @@ packages, so it never enters the project's environment: ``ensure_venv`` makes a 
 inside it, one process per clip, pinned to the worker's CPU.
 
 MediaPipe knows nothing of the markers: it finds a person itself on frame 1 and follows it. Its
-33 landmarks become our joints as ``core.landmarks.joints_from_landmarks`` maps them: the 12 limb
+33 landmarks become our joints as ``core.tracks.landmarks.joints_from_landmarks`` maps them: the 12 limb
 joints at their landmark, neck and pelvis at its stand-ins (the shoulders' centre raised by a fifth
 of the trunk, the hips' centre). It has no head_top and no chest, so it is scored on the other 14
 (``SHARED_JOINTS``). A frame where it finds no person has no joints (null in tracks.json), which
@@ -22,9 +22,9 @@ import tempfile
 import numpy as np
 
 from core.errors import VidmocapError
-from core.formats import Tracks
-from core.landmarks import joints_from_landmarks
-from core.skeleton import JOINTS
+from core.io.formats import Tracks
+from core.tracks.landmarks import joints_from_landmarks
+from core.body import JOINTS
 
 REQUIREMENT = "mediapipe==0.10.21"
 VERSION = "0.10.21"
@@ -106,7 +106,7 @@ def track_mediapipe(clip_path, fps, cpu, venv):
 
 def tracks_document(tracks):
     """tracks.json's dict with null (not NaN) where a joint has no position."""
-    from core.formats import tracks_to_dict
+    from core.io.formats import tracks_to_dict
     data = tracks_to_dict(tracks)
     for entry in data["joints"].values():
         entry["xy"] = [None if any(v != v for v in p) else p for p in entry["xy"]]

@@ -6,7 +6,7 @@ What the landmark cue gives by itself, before any Kalman filter or morph-block j
 - every later frame: the model runs on the crop turned to the body's axis from the previous
   frame's alignment points (landmarks 33-34: the hips' centre and the extent point), the rule of
   MediaPipe's own tracking loop; nothing re-detects a lost person;
-- each joint's offset from its landmark (or stand-in, ``core.landmarks.joints_from_landmarks``)
+- each joint's offset from its landmark (or stand-in, ``core.tracks.landmarks.joints_from_landmarks``)
   is learned once on frame one, in the body's frame: axes along the hips' centre -> shoulders'
   centre and across it, lengths in that torso length, so the offset turns and scales with the body;
 - the left/right labelling of each frame (the model's, or its mirror ``MIRROR``) is whichever
@@ -16,12 +16,12 @@ Confidence: the landmark's visibility times the crop's pose presence (stand-ins:
 
 import numpy as np
 
-from core.formats import Tracks
-from core.landmarks import (LIMB_LANDMARK, MIRROR, LandmarkModel, crop_from_alignment,
+from core.io.formats import Tracks
+from core.tracks.landmarks import (LIMB_LANDMARK, MIRROR, LandmarkModel, crop_from_alignment,
                             crop_from_points, joints_from_landmarks)
-from core.landmarks.blazepose import ALIGN_CENTRE, ALIGN_EXTENT
-from core.landmarks.joints import HIPS, SHOULDERS
-from core.skeleton import JOINT_INDEX, JOINTS
+from core.tracks.landmarks.blazepose import ALIGN_CENTRE, ALIGN_EXTENT
+from core.tracks.landmarks.joints import HIPS, SHOULDERS
+from core.body import JOINT_INDEX, JOINTS
 
 LIMBS = [JOINT_INDEX[name] for name in LIMB_LANDMARK]
 LIMB_INDEX = [LIMB_LANDMARK[name] for name in LIMB_LANDMARK]
@@ -74,7 +74,7 @@ def _confidence(landmarks, order):
 def track_model_alone(source, markers, *, model=None):
     """Track the 16 markers through every frame of ``source`` with the landmark model alone.
 
-    source: a core.video.VideoSource-like object; markers: core.formats.Markers on its first
+    source: a core.io.video.VideoSource-like object; markers: core.io.formats.Markers on its first
     tracked frame; model: a LandmarkModel (default: loaded from the fetched file). Returns Tracks.
     """
     model = model or LandmarkModel()

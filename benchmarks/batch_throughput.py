@@ -3,12 +3,12 @@
     python benchmarks/batch_throughput.py [--clips 12] [--workers 2] [--frames 30]
                                           [--size 480x270] [--work /tmp/batch_bench]
 
-Renders ``--clips`` clips (core.synthetic: walk, run and wave in turn, each its own seed and
+Renders ``--clips`` clips (core.sample: walk, run and wave in turn, each its own seed and
 camera), converts them with ``python -m core batch`` serially and with ``--workers N`` (fresh
 output folders, the same options), checks that both wrote the same bytes, and prints:
 - wall time of each run, and the speed-up serial / cluster;
 - the scheduler overhead per clip: on each worker, the idle gap between the end of one clip's
-  task and the start of its next (core.batch results' "started" / "ended"), averaged over the
+  task and the start of its next (core.batch.tasks results' "started" / "ended"), averaged over the
   clips; and, for scale, the cluster's start-up and shut-down;
 - the machine's load average before and after (shared machines skew every number).
 """
@@ -24,7 +24,7 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from core.synthetic import render_case  # noqa: E402
+from core.sample import render_case  # noqa: E402
 
 MOTIONS = ("walk", "run", "wave")
 

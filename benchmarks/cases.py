@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.errors import VidmocapError
-from core.formats import Tracks, read_markers
-from core.skeleton import JOINT_INDEX, JOINTS
+from core.io.formats import Tracks, read_markers
+from core.body import JOINT_INDEX, JOINTS
 
 
 @dataclass
@@ -20,7 +20,7 @@ class Case:
     """One benchmark case.
 
     name: folder name; folder: its path; clip_path: clip.mp4 or the frames/ folder;
-    markers: core.formats.Markers of frame one; image_size: (W, H); fps: float;
+    markers: core.io.formats.Markers of frame one; image_size: (W, H); fps: float;
     frames: (F,) int64, 1-based; true_xy: (F, 16, 2) float64 pixels; visible: (F, 16) bool;
     scored: joint indices the 2D metrics count; true_xyz: (F, 16, 3) float64 metres, camera
     space, or None when the case has no 3D truth; camera: gt.json's camera dict or None.

@@ -8,7 +8,7 @@
 For every bench case it simulates two artists, both keying true joints from gt.json:
 - *every N frames*: all 16 joints keyed on frames 1 + N, 1 + 2N, ... (one run per N);
 - *the reviewing artist*: tracks, looks at the result and finds the first frame where some
-  scored joint is more than 0.5 torso lengths off (``core.metrics.LOST_THRESHOLD``), keys the
+  scored joint is more than 0.5 torso lengths off (``core.sample.metrics.LOST_THRESHOLD``), keys the
   joints that are off there, re-tracks; once nothing is that far off, the same with 0.2 torso
   lengths (the pck20 threshold); until the clip's pck20 reaches ``--target`` or ``--rounds``
   rounds are done. Keys accumulate over the rounds.
@@ -18,7 +18,7 @@ joints (and keyed frames) it took to reach the target ("-" when the cap came fir
 pck20 after ``--within`` rounds against the target (issue 12: >= 0.98 within 4 rounds on every
 render case). ``--detector`` picks our tracker: on (fused with the landmark model, the default)
 or off (the paper's tracker alone).
-Scores are ``core.metrics.score_2d`` (the definitions of score.py). --write DIR writes each
+Scores are ``core.sample.metrics.score_2d`` (the definitions of score.py). --write DIR writes each
 case's final keyframes (the format ``python -m core track --keyframes`` reads) and tracks, so
 score.py and the command line can be checked against the numbers printed here.
 """
@@ -34,7 +34,7 @@ from benchmarks import tracker_cases  # noqa: E402
 
 
 def keyframes_document(case, keys):
-    """keys {frame: {joint name: (x, y)}} as the keyframes file of ``core.formats.read_keyframes``."""
+    """keys {frame: {joint name: (x, y)}} as the keyframes file of ``core.io.formats.read_keyframes``."""
     return {"image_size": list(case.image_size),
             "keyframes": [{"frame": int(frame),
                            "joints": {name: [float(x), float(y)] for name, (x, y) in
@@ -44,7 +44,7 @@ def keyframes_document(case, keys):
 
 def true_keys(case, frame, joints):
     """{joint name: (x, y)} of the truth on one frame (1-based) for joint indices ``joints``."""
-    from core.skeleton import JOINTS
+    from core.body import JOINTS
     row = int(frame) - int(case.frames[0])
     return {JOINTS[j]: tuple(case.true_xy[row, j]) for j in joints}
 
@@ -52,7 +52,7 @@ def true_keys(case, frame, joints):
 def score(case, tracks):
     """pck20, lost and the errors (scored joints, frames 2..N) in torso lengths of one run."""
     from benchmarks.cases import prediction_xy
-    from core.metrics import normalised_errors, score_2d
+    from core.sample.metrics import normalised_errors, score_2d
     pred = prediction_xy(tracks, case)
     scores = score_2d(pred, case.true_xy, case.visible, case.scored)
     return scores["pck20"], scores["lost"], normalised_errors(pred, case.true_xy, case.scored)
@@ -60,7 +60,7 @@ def score(case, tracks):
 
 def every_n_keys(case, n):
     """All 16 true joints keyed on frames 1 + n, 1 + 2n, ... of the case."""
-    from core.skeleton import JOINTS
+    from core.body import JOINTS
     first = int(case.frames[0])
     return {int(f): true_keys(case, f, range(len(JOINTS)))
             for f in case.frames if int(f) > first and (int(f) - first) % n == 0}
@@ -73,8 +73,8 @@ def review_round(case, errors, keys):
     with a scored joint over 0.5 torso off, else over 0.2, keyed with those joints; joints
     already keyed on that frame are skipped (a key is met exactly).
     """
-    from core.metrics import LOST_THRESHOLD, PCK20_THRESHOLD
-    from core.skeleton import JOINTS
+    from core.sample.metrics import LOST_THRESHOLD, PCK20_THRESHOLD
+    from core.body import JOINTS
     for threshold in (LOST_THRESHOLD, PCK20_THRESHOLD):
         for column in range(errors.shape[1]):
             frame = int(case.frames[column + 1])
@@ -87,7 +87,7 @@ def review_round(case, errors, keys):
 
 
 def tracker_for(detector):
-    """core.tracker.track_clip with ``detector`` bound (benchmarks.worker.detector_tracker)."""
+    """core.tracks.tracker.track_clip with ``detector`` bound (benchmarks.worker.detector_tracker)."""
     from benchmarks.worker import detector_tracker
     return detector_tracker(detector)
 
@@ -101,9 +101,9 @@ def run_case(case, source, options, every, rounds, target, track_clip=None):
     """One case's rows: {"none": (pck20, lost), "every": {n: (pck20, lost)}, "review": [...],
     "keys": the reviewing artist's final keys}; review rows are (keyed joints, keyed frames,
     pck20, lost) after each round, round 0 without keyframes. track_clip: the tracker
-    (default: core.tracker.track_clip as it is)."""
+    (default: core.tracks.tracker.track_clip as it is)."""
     if track_clip is None:
-        from core.tracker import track_clip
+        from core.tracks.tracker import track_clip
 
     def tracked(keys):
         names = {f: dict(p) for f, p in keys.items()}
@@ -147,7 +147,7 @@ def main(argv=None):
     import numpy as np
 
     from core.errors import VidmocapError
-    from core.formats import write_json, write_tracks
+    from core.io.formats import write_json, write_tracks
 
     try:
         track_clip = tracker_for(args.detector)

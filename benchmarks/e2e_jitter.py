@@ -7,7 +7,7 @@
 One tracking result per clip swings with any small change, and the 3D solve of it swings more
 (a tracker change that moved pck20 0.722 -> 0.731 moved the bench's mpjpe 141 -> 150), so a
 solver change measured on one set of tracks mostly measures that chaos. For every bench clip with
-3D truth and the README's built-in sample (core.cli_demo's, rendered once into W/sample), this
+3D truth and the README's built-in sample (core.cli.demo's, rendered once into W/sample), this
 script tracks the clip ``--seeds`` times (seed 0 from the markers as given, seed k > 0 from the
 markers plus Gaussian noise of ``--sigma`` px, numpy default_rng(k), as benchmarks/jitter.py),
 solves each with the true focal length and the actor's stature
@@ -36,10 +36,10 @@ SAMPLE_NAME = "sample"
 
 
 def sample_case_folder(work):
-    """The built-in sample (core.cli_demo's motion, size, seed and length) rendered into
+    """The built-in sample (core.cli.demo's motion, size, seed and length) rendered into
     work/sample once; returns the folder."""
-    from core import cli_demo
-    from core.synthetic import render_case
+    from core.cli import demo as cli_demo
+    from core.sample import render_case
 
     folder = os.path.join(work, SAMPLE_NAME)
     if not os.path.isfile(os.path.join(folder, "gt.json")):
@@ -52,8 +52,8 @@ def cached_tracks(case, seed, sigma, work, *, retrack=False, options=None):
     """Our tracker's Tracks of ``case`` from its markers jittered by seed (0: as given), read
     from the cache in work/tracks or tracked and cached."""
     from benchmarks.sources import DecodedClip
-    from core.formats import Tracks
-    from core.tracker import track_clip
+    from core.io.formats import Tracks
+    from core.tracks.tracker import track_clip
 
     path = os.path.join(work, "tracks", f"{case.name}.seed{seed}.sigma{sigma:g}.pkl")
     if os.path.isfile(path) and not retrack:
@@ -72,13 +72,13 @@ def cached_tracks(case, seed, sigma, work, *, retrack=False, options=None):
 
 
 def solve_scores(case, tracks, solve_options):
-    """mpjpe_mm and pa_mpjpe_mm (core.metrics.score_3d) of one solve of ``tracks``, true focal
+    """mpjpe_mm and pa_mpjpe_mm (core.sample.metrics.score_3d) of one solve of ``tracks``, true focal
     and the actor's stature; NaN when the solve fails."""
     from benchmarks.reconstruction import DEFAULT_HEIGHT_M, actor_stature_m
-    from core.camera import CameraSpec
+    from core.skeleton.camera import CameraSpec
     from core.errors import VidmocapError
-    from core.metrics import score_3d
-    from core.reconstruct import solve
+    from core.sample.metrics import score_3d
+    from core.skeleton.reconstruct import solve
 
     height = actor_stature_m(case.folder) or DEFAULT_HEIGHT_M
     try:
@@ -109,8 +109,8 @@ def main(argv=None):
     import numpy as np
 
     from benchmarks.cases import find_cases, load_case, tracks_from_ground_truth
-    from core.reconstruct import SolveOptions
-    from core.tracker import TrackerOptions
+    from core.skeleton.reconstruct import SolveOptions
+    from core.tracks.tracker import TrackerOptions
 
     solve_options = SolveOptions(**json.loads(args.options))
     tracker_options = TrackerOptions(**json.loads(args.tracker_options))

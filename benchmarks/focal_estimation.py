@@ -4,12 +4,12 @@ on the bench clips with the solve's scores.
     python benchmarks/focal_estimation.py synthetic [--clips 80] [--bone-lengths]
     python benchmarks/focal_estimation.py bench --tracks-dir D [--clips walk,run-side,...]
 
-synthetic: seeded random walks (core.synthetic's walker, 1.75 m, 0.8-1.5 m/s, heading 0-270
+synthetic: seeded random walks (core.sample's walker, 1.75 m, 0.8-1.5 m/s, heading 0-270
 degrees, straight or turning 20 deg/s, 90 or 150 frames, 1 px of noise) seen by random cameras
 (600-1400 px, 3.5-8 m back, 0.8-2.8 m up, looking at 0.6-1.2 m); prints the upright-figure cue
-(core.upright_focal) per clip, accepted or why refused, and the accepted clips' median and
+(core.skeleton.upright_focal) per clip, accepted or why refused, and the accepted clips' median and
 largest |error|; with --bone-lengths also the bone-length estimate on those clips
-(core.focal_estimate, or its 50 mm fallback). bench: each clip of ../shared/bench/clips with
+(core.skeleton.focal_estimate, or its 50 mm fallback). bench: each clip of ../shared/bench/clips with
 3D truth, from D/CLIP/gt.tracks.json ("gt-2d") and D/CLIP/vidmocap.tracks.json ("tracked"),
 solved with the focal estimated at the actor's stature: the focal, its source, why the
 upright cue was refused, mpjpe / pa_mpjpe / abs_mpjpe (mm) and their averages.
@@ -26,13 +26,13 @@ if REPO not in sys.path:
 import numpy as np  # noqa: E402
 
 from benchmarks.reconstruction import _truth, actor_stature_m  # noqa: E402
-from core.focal_estimate import (FALLBACK_FOCAL_MM, FALLBACK_SENSOR_MM, GRID_SIZE,  # noqa: E402
+from core.skeleton.focal_estimate import (FALLBACK_FOCAL_MM, FALLBACK_SENSOR_MM, GRID_SIZE,  # noqa: E402
                                  MAX_FRAMES, _costs, curve_minimum)
-from core.formats import read_tracks  # noqa: E402
-from core.metrics import score_3d  # noqa: E402
-from core.reconstruct import SolveOptions, solve  # noqa: E402
-from core.synthetic import look_at_camera, project, walk_motion  # noqa: E402
-from core.upright_focal import upright_focal  # noqa: E402
+from core.io.formats import read_tracks  # noqa: E402
+from core.sample.metrics import score_3d  # noqa: E402
+from core.skeleton.reconstruct import SolveOptions, solve  # noqa: E402
+from core.sample import look_at_camera, project, walk_motion  # noqa: E402
+from core.skeleton.upright_focal import upright_focal  # noqa: E402
 
 SIZE = (960, 540)
 HEIGHT_M = 1.75
@@ -59,7 +59,7 @@ def random_walk(rng, index):
 
 
 def bone_length_focal(xy, principal_point):
-    """core.focal_estimate's bone-length estimate (px), or its 50 mm fallback."""
+    """core.skeleton.focal_estimate's bone-length estimate (px), or its 50 mm fallback."""
     step = max(1, int(np.ceil(len(xy) / MAX_FRAMES)))
     options = SolveOptions()
     candidates = max(SIZE) * np.geomspace(*options.focal_range_px, GRID_SIZE)

@@ -4,9 +4,9 @@
                                            [--mode replace|min|colour] [--seeds 4] [--sigma 1.0]
                                            [--options '{...}'] [--cpu N]
 
-The tracker's only on-body cue is the colour model's foreground probability (core.track_colour),
+The tracker's only on-body cue is the colour model's foreground probability (core.tracks.colour),
 the working image's 4th channel, which the block difference reads through its hinged
-middle-line term (core.morph_block, ``TrackerOptions.foreground_weight``). Any better
+middle-line term (core.tracks.morph_block, ``TrackerOptions.foreground_weight``). Any better
 foreground (a background model, a segmentation) can at best be right everywhere; this script
 measures that bound. On every frame the channel becomes the true skeleton's blocks
 (gt.json's joints; each part's block width and extension past its tip, ``track_plan``; edges
@@ -37,9 +37,9 @@ def true_body_mask(shape_hw, true_xy, offset, px_per_height):
     import cv2
     import numpy as np
 
-    from core.skeleton import JOINT_INDEX
-    from core.track_colour import body_mask
-    from core.track_plan import PARTS, anatomical_length
+    from core.body import JOINT_INDEX
+    from core.tracks.colour import body_mask
+    from core.tracks.plan import PARTS, anatomical_length
 
     segments, widths = [], []
     for part in PARTS:
@@ -59,8 +59,8 @@ def off_body_share(xy, true_xy, scored):
     scored joints and frames 2..N, and the share of them off the body: (int, float)."""
     import numpy as np
 
-    from core.metrics import torso_px
-    from core.skeleton import BONES, JOINT_INDEX
+    from core.sample.metrics import torso_px
+    from core.body import BONES, JOINT_INDEX
 
     torso = torso_px(true_xy)
     bad = np.linalg.norm(xy - true_xy, axis=2) > BAD_TORSO * torso
@@ -83,8 +83,8 @@ def oracle_run_class(mode):
     """A TrackingRun whose working image's foreground channel follows ``mode`` (docstring)."""
     import numpy as np
 
-    from core.track_geometry import pixels_per_height
-    from core.tracker import TrackingRun
+    from core.tracks.geometry import pixels_per_height
+    from core.tracks.tracker import TrackingRun
 
     class OracleRun(TrackingRun):
         def __init__(self, source, markers, *, true_xy, **kwargs):
@@ -119,7 +119,7 @@ def main(argv=None):
     tracker_cases.pin(args)
     import numpy as np
 
-    from core.metrics import score_2d
+    from core.sample.metrics import score_2d
 
     run_class = oracle_run_class(args.mode)
     means = []

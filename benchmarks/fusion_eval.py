@@ -6,7 +6,7 @@ on the 14 joints MediaPipe maps (no head_top, no chest), and the tracking fps.
 
 One process pinned to one CPU with OpenCV at one thread; frames are decoded before timing
 (``DecodedClip``), so fps is tracking only; cpu-fps counts this process's CPU time only
-(what one free core would give on a machine shared with other work). Scores come from ``core.metrics.score_2d``.
+(what one free core would give on a machine shared with other work). Scores come from ``core.sample.metrics.score_2d``.
 """
 
 import argparse
@@ -32,9 +32,9 @@ def main(argv=None):
     tracker_cases.pin(args)
     import numpy as np
 
-    from core.metrics import score_2d
-    from core.skeleton import JOINT_INDEX, JOINTS
-    from core.tracker import make_run
+    from core.sample.metrics import score_2d
+    from core.body import JOINT_INDEX, JOINTS
+    from core.tracks.tracker import make_run
 
     shared14 = [JOINT_INDEX[n] for n in JOINTS if n not in ("head_top", "chest")]
     rows = []

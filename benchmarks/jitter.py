@@ -26,8 +26,8 @@ def jittered_scores(case, source, options, seeds, sigma):
     """pck20 and lost of each seed's run on one case: two (seeds,) float64 arrays."""
     import numpy as np
 
-    from core.metrics import score_2d
-    from core.tracker import track_clip
+    from core.sample.metrics import score_2d
+    from core.tracks.tracker import track_clip
 
     pck20, lost = [], []
     for seed in range(seeds):

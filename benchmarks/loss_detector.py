@@ -6,9 +6,9 @@
 Each clip is tracked once from its markers (default options unless --options). On frames 2..N
 and the joints gt.json scores, a joint-frame is *lost* when the tracked joint (before the
 section 3.2 interpolation, which itself acts on the scores) is more than 0.5 torso lengths from
-the truth and *good* when within 0.2 (core.metrics' lost / pck20). For two per joint-frame
+the truth and *good* when within 0.2 (core.sample.metrics' lost / pck20). For two per joint-frame
 scores, ``Tracks.confidence`` (the match ratio S / S_typical the tracker adapts on) and
-``TrackingRun.held`` (``core.track_loss``), it prints per clip the share of lost joint-frames
+``TrackingRun.held`` (``core.tracks.loss``), it prints per clip the share of lost joint-frames
 scored below --threshold ("lost low") and of good ones scored at or above it ("good high"),
 then over all clips those shares and the AUC (the chance that a random lost joint-frame scores
 lower than a random good one).
@@ -38,8 +38,8 @@ def scored_samples(case, source, options):
     """{score name: (values on lost joint-frames, values on good ones)} for one case."""
     import numpy as np
 
-    from core.metrics import LOST_THRESHOLD, PCK20_THRESHOLD, normalised_errors
-    from core.tracker import TrackingRun
+    from core.sample.metrics import LOST_THRESHOLD, PCK20_THRESHOLD, normalised_errors
+    from core.tracks.tracker import TrackingRun
 
     run = TrackingRun(source, case.markers, options=options)
     for _ in run.steps():

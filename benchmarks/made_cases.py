@@ -6,7 +6,7 @@
   the room far from the camera; a nearer, larger person walks the other way and passes in front
   of them mid-clip; a third, between the two in distance, stands and waves. A tracker that follows
   whoever is largest, or that jumps to the person passing in front, loses the marked one.
-  Rendered with core.synthetic_render's figure and room (the OpenCV renderer of the project's
+  Rendered with core.sample.render's figure and room (the OpenCV renderer of the project's
   tests), every figure into one depth buffer, so the people hide each other correctly and the
   ground truth's visibility flags record it. gt.json is the marked person's.
 - ``bend-over``: a person bends over to scoop from the floor and stands up again, twice (the hips
@@ -14,8 +14,8 @@
   near-horizontal at the bottom.
 - ``arms-raised``: a person raises both arms above the head and lowers them again, twice.
   The last two are held-out-like motions the bench's renders lack; procedural motions
-  (core.synthetic_motion's forward kinematics, constant bone lengths) rendered by
-  ``core.synthetic_render.render_case``.
+  (core.sample.motion's forward kinematics, constant bone lengths) rendered by
+  ``core.sample.render.render_case``.
 
 Cases are written into ``folder`` (the benchmark's work folder), never into the repository.
 """
@@ -27,13 +27,13 @@ import os
 import cv2
 import numpy as np
 
-from core.formats import Markers, write_markers
-from core.skeleton import JOINT_INDEX, JOINTS
-from core.synthetic_camera import look_at_camera, project_camera, world_to_camera
-from core.synthetic_motion import (_stand_on_floor, forward_kinematics, rot_x, rot_y, walk_motion,
+from core.io.formats import Markers, write_markers
+from core.body import JOINT_INDEX, JOINTS
+from core.sample.camera import look_at_camera, project_camera, world_to_camera
+from core.sample.motion import (_stand_on_floor, forward_kinematics, rot_x, rot_y, walk_motion,
                                    wave_motion)
-from core.skeleton import REST_POSE_UNIT
-from core import synthetic_render as render
+from core.body import REST_POSE_UNIT
+from core.sample import render
 
 FRAMES = 90
 FPS = 30.0
@@ -146,7 +146,7 @@ def arms_raised_motion(n=FRAMES, *, height_m=1.75, heading_deg=-15.0):
     t = np.arange(n) / FPS
     s = 0.5 - 0.5 * np.cos(2.0 * math.pi * t / 3.0)
     sway = np.sin(2.0 * math.pi * 0.4 * t)
-    out = {"l": 1.0, "r": -1.0}  # abduction sign per side, as core.synthetic_motion's wave
+    out = {"l": 1.0, "r": -1.0}  # abduction sign per side, as core.sample.motion's wave
     rot = {"spine": rot_x(np.radians(-4.0) * s), "head": rot_x(np.radians(-10.0) * s)}
     for side in ("l", "r"):
         rot[f"upper_arm_{side}"] = rot_y(-out[side] * np.radians(165.0) * s) @ rot_x(

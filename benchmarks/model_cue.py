@@ -1,6 +1,6 @@
 """The landmark model's 3D on a bench case, for the 3D rows "from ground-truth 2D".
 
-    model_cue_tracks(case, work) -> core.formats.Tracks (gt 2D + model_presence + model_xyz)
+    model_cue_tracks(case, work) -> core.io.formats.Tracks (gt 2D + model_presence + model_xyz)
     python benchmarks/model_cue.py [--clips ../shared/bench/clips] [--only NAME,...] --work DIR
 
 The rows from true 2D measure the solve, not the tracker, so the cue comes from the model run on
@@ -24,11 +24,11 @@ if REPO not in sys.path:
 import numpy as np  # noqa: E402
 
 from benchmarks.cases import find_cases, load_case, tracks_from_ground_truth  # noqa: E402
-from core.formats import write_tracks  # noqa: E402
-from core.landmarks import (LIMB_LANDMARK, MIRROR, LandmarkModel, crop_from_points,  # noqa: E402
+from core.io.formats import write_tracks  # noqa: E402
+from core.tracks.landmarks import (LIMB_LANDMARK, MIRROR, LandmarkModel, crop_from_points,  # noqa: E402
                             joints_from_landmarks)
-from core.skeleton import JOINT_INDEX  # noqa: E402
-from core.video import open_video  # noqa: E402
+from core.body import JOINT_INDEX  # noqa: E402
+from core.io.video import open_video  # noqa: E402
 
 CACHE_FILE = "model_cue.npz"
 TRACKS_FILE = "gt-cue.tracks.json"

@@ -6,16 +6,16 @@ For each bench clip with 3D truth, from tracks made from gt.json (or, with --wor
 tracker's tracks of benchmarks/e2e_jitter.py's cache in W, seeds 0 .. N-1, the mean over them;
 run e2e_jitter.py with the same W first), with the true focal length and
 the actor's stature (benchmarks.reconstruction.actor_stature_m), the full method's steps
-(core.reconstruct: bone lengths, key triangle, centre to fringe, refinement) run with one or
+(core.skeleton.reconstruct: bone lengths, key triangle, centre to fringe, refinement) run with one or
 more of them replaced by the truth:
 - lengths: every bone and the shoulder width at its median true length (left = right, the
   longer), instead of the clip's estimate;
 - key: the true shoulders and chest on every frame, instead of choose_key_triangles;
-- choice: in every group of core.reconstruct.JOINT_GROUPS (or only those named after
+- choice: in every group of core.skeleton.reconstruct.JOINT_GROUPS (or only those named after
   "choice:"), on every frame the candidate (near / far / in-plane per joint) closest to the
   truth relative to the group's anchor, instead of the Viterbi path.
 Prints mpjpe / pa_mpjpe (mm) before and after the refinement, one line per combination. The
-steps are core.reconstruct.solve's (torso repair, torso pose included), with their defaults.
+steps are core.skeleton.reconstruct.solve's (torso repair, torso pose included), with their defaults.
 """
 
 import argparse
@@ -30,19 +30,19 @@ import numpy as np  # noqa: E402
 
 from benchmarks.cases import load_case, tracks_from_ground_truth  # noqa: E402
 from benchmarks.reconstruction import actor_stature_m  # noqa: E402
-from core import depth_choice  # noqa: E402
-from core.camera import CameraSpec, pixel_rays  # noqa: E402
-from core.key_triangle import KEY_INDEX, body_axes, choose_key_triangles  # noqa: E402
-from core.metrics import score_3d  # noqa: E402
-from core.bone_lengths import (clip_bone_lengths, length_jitter_px, symmetric,  # noqa: E402
+from core.skeleton import depth_choice  # noqa: E402
+from core.skeleton.camera import CameraSpec, pixel_rays  # noqa: E402
+from core.skeleton.key_triangle import KEY_INDEX, body_axes, choose_key_triangles  # noqa: E402
+from core.sample.metrics import score_3d  # noqa: E402
+from core.skeleton.bone_lengths import (clip_bone_lengths, length_jitter_px, symmetric,  # noqa: E402
                                table_lengths)
-from core.reconstruct import (AXES_SIGMA_S, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
+from core.skeleton.reconstruct import (AXES_SIGMA_S, BONE_BETWEEN, IN_PLANE_SHORTFALL,  # noqa: E402
                               JOINT_GROUPS, SolveOptions, _group_unary,
                               group_step_cost, smooth_tracks)
-from core.refine import refine_clip  # noqa: E402
-from core.torso_pose import choose_torso_axes  # noqa: E402
-from core.torso_repair import repair_torso  # noqa: E402
-from core.skeleton import BONES, JOINT_INDEX, KEY_TRIANGLE  # noqa: E402
+from core.skeleton.refine import refine_clip  # noqa: E402
+from core.skeleton.torso_pose import choose_torso_axes  # noqa: E402
+from core.skeleton.torso_repair import repair_torso  # noqa: E402
+from core.body import BONES, JOINT_INDEX, KEY_TRIANGLE  # noqa: E402
 
 CLIPS = os.path.join(os.path.dirname(REPO), "shared", "bench", "clips")
 COMBINATIONS = ((), ("lengths",), ("key",), ("choice",), ("lengths", "key"),
@@ -62,7 +62,7 @@ def true_lengths(truth):
 
 
 def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, truth, oracle, fps):
-    """core.reconstruct._joints_from_key with the groups in ``oracle`` taking the candidate
+    """core.skeleton.reconstruct._joints_from_key with the groups in ``oracle`` taking the candidate
     closest to the truth, at ``fps`` frames per second: (F, 16, 3) m."""
     frames = len(xy)
     xyz = np.empty((frames, 16, 3))
@@ -98,7 +98,7 @@ def centre_to_fringe(key, xy, confidence, focal_px, principal_point, lengths, tr
 
 def solve_with_truth(case, parts, tracks):
     """((mpjpe, pa_mpjpe) before refinement, the same after) in mm for one case's tracks
-    (core.formats.Tracks, at least as many frames as the truth; scored on the truth's)."""
+    (core.io.formats.Tracks, at least as many frames as the truth; scored on the truth's)."""
     truth, height = case.true_xyz, actor_stature_m(case.folder)
     options = SolveOptions()
     focal_px = CameraSpec(focal_px=case.camera["focal_px"]).focal_in_pixels(tracks.image_size)

@@ -296,7 +296,7 @@ def _memory(memory, context):
                 f"{context['memory_clip']!r})."]
     lines = [f"Our tracker streams the first N frames of a longer clip made from "
              f"{context['memory_clip']} played forwards and backwards (a temporary mp4v movie "
-             "read by core.video, the real streaming reader), one process per N, pinned to one "
+             "read by core.io.video, the real streaming reader), one process per N, pinned to one "
              "CPU. Peak growth = VmHWM after tracking - VmRSS before it, VmHWM reset through "
              "/proc/self/clear_refs just before tracking; tracemalloc peak = Python and numpy "
              "allocations during tracking (OpenCV's own buffers are not traced).", "",
@@ -461,7 +461,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         f"- Machine: {context['nproc']} CPUs ({context['cpu_model']}); every measurement pinned to "
         f"CPU {context['cpu']}; {_load_note(context)}",
         f"- Software: {_versions()}",
-        f"- Scores: core.metrics, {checked}.", "",
+        f"- Scores: core.sample.metrics, {checked}.", "",
         "## How it is measured", "",
         "Every method starts from the same frame-one markers (markers.json, 16 joints) and tracks "
         "to the clip's last frame. Metrics as in ../shared/bench/README.md, over frames 2..N and "
@@ -473,12 +473,12 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "gt.json listing them in `scored_joints`). Render cases (3D truth) and real footage are "
         "averaged apart. A method that fails on a case (the process crashes or stops with an "
         "error) has every joint after frame 1 lost there, and the table says so.", "",
-        "- **vidmocap (ours, detector on)**: `core.tracker.track_clip(..., detector=\"on\")`, "
+        "- **vidmocap (ours, detector on)**: `core.tracks.tracker.track_clip(..., detector=\"on\")`, "
         "the paper's tracker fused with the BlazePose landmark model, default options.",
         "- **vidmocap, detector off**: `track_clip(..., detector=\"off\")`, the paper's tracker "
         "alone (Kalman + morph-blocks).",
         "- **landmark model alone** (`benchmarks/anchors_model.py`): the BlazePose GHUM full "
-        "landmark model (core.landmarks, OpenCV DNN) on a crop turned to the body's axis from the "
+        "landmark model (core.tracks.landmarks, OpenCV DNN) on a crop turned to the body's axis from the "
         "previous frame's alignment points (MediaPipe's rule), started from the frame-one "
         "markers; each joint's offset from its landmark fixed on frame one in the body's frame "
         "(scaled by the torso); the left/right labelling nearest the previous frame. No Kalman, "
@@ -487,7 +487,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "(`benchmarks/anchors_mediapipe.py`, in a venv of its own): the legacy "
         "`mp.solutions.pose` solution, model_complexity=1, video mode, default confidences; it "
         "picks the person itself (it gets no markers). Its 12 limb joints are its landmarks, "
-        "neck and pelvis core.landmarks' stand-ins (the shoulders' centre raised by a fifth of "
+        "neck and pelvis core.tracks.landmarks' stand-ins (the shoulders' centre raised by a fifth of "
         "the trunk, the hips' centre); a frame without a person counts as lost. Scored on 14 "
         "joints only.",
         "- **OpenCV pyramidal LK**: `cv2.calcOpticalFlowPyrLK`, 21x21 window, 3 levels, 30 "
@@ -545,7 +545,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
               "(the solver's height_m, a user input: an animator types the actor's height) is the "
               "actor's stature measured from gt.json: the median over frames of the head top's "
               "height above the lower ankle (world Z), divided by 0.961 (the ankle joint sits "
-              "0.039 of the height above the floor in core.skeleton's proportions); column "
+              "0.039 of the height above the floor in core.body's proportions); column "
               "height_m. The row \"full, default height 1.75 m\" solves at the solver's default "
               "height instead: what a wrong height costs.", "",
               "Per clip over every render, with the landmark model's depth cue, the focal "
@@ -555,7 +555,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
     lines += _table_3d(rows_3d, context)
     lines += ["", "## Retargeting and foot contact (issue 5; `benchmarks/retarget.py`)", "",
               "The clip's ground-truth joints (gt.json, world, Z up) retargeted with "
-              "core.retarget onto the character of the clip's source BVH (../shared/bench/bvh: "
+              "core.retarget.maths onto the character of the clip's source BVH (../shared/bench/bvh: "
               "its bones and lengths, stood in a T-pose), and onto the same character with 10 % "
               "longer legs. Hands and feet mm: mean distance of the retargeted wrists and "
               "ankles from gt.json's, \"pose\" with both taken relative to their hip centre; "
@@ -564,7 +564,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
               "Slide: mean horizontal ankle speed between planted frames; drift: the largest "
               "distance a planted ankle moves from where it landed; penetration: the deepest "
               "ankle below the planted height; before = the raw transfer, after = with the "
-              "foot-contact clean-up (core.foot_contact, detecting contacts itself on the "
+              "foot-contact clean-up (core.retarget.foot_contact, detecting contacts itself on the "
               "retargeted legs). Shares are of all foot-frames; \"detected outside gt\" is "
               "the share of the detector's contact frames that gt does not call planted "
               "(mostly heel-off). Core only, no Blender; per-clip JSON in the work folder.", ""]
@@ -572,7 +572,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
     lines += ["", "### Foot contact on our reconstruction", "",
               "What Build Skeleton keys (Foot Contact on, the default): each 3D row's skeleton "
               "in its own world frame, raw (before) and after "
-              "core.foot_contact.clean_foot_contact, which detects the contacts itself; slide "
+              "core.retarget.foot_contact.clean_foot_contact, which detects the contacts itself; slide "
               "and drift as above, on the frames gt.json has the foot planted.", ""]
     lines += _table_feet(rows_feet) if rows_3d else ["No 3D rows in this run."]
     lines += ["", f"Tracks of this run: `{context['work']}` (not kept in the project).", ""]

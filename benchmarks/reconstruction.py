@@ -9,7 +9,7 @@ tracker's tracks), solve with the true focal length of gt.json for the paper's m
 with each addition switched on in turn, then with the focal length estimated instead of given,
 then the full method at the solver's default height (1.75 m) to show what a wrong height costs.
 Every row names the skeleton.json it scored ("skeleton"), so benchmarks/run.py re-scores it with
-core.metrics and ../shared/bench/score.py. The subject's height (a user input: an animator types
+core.sample.metrics and ../shared/bench/score.py. The subject's height (a user input: an animator types
 the actor's height) is the actor's stature measured from gt.json (actor_stature_m), or --height.
 """
 
@@ -25,12 +25,12 @@ if REPO not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from core.camera import CameraSpec  # noqa: E402
+from core.skeleton.camera import CameraSpec  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
-from core.formats import read_tracks, write_skeleton  # noqa: E402
-from core.metrics import score_3d  # noqa: E402
-from core.reconstruct import SolveOptions, solve  # noqa: E402
-from core.skeleton import JOINTS  # noqa: E402
+from core.io.formats import read_tracks, write_skeleton  # noqa: E402
+from core.sample.metrics import score_3d  # noqa: E402
+from core.skeleton.reconstruct import SolveOptions, solve  # noqa: E402
+from core.body import JOINTS  # noqa: E402
 
 PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False,
              leg_jitter_cap=False, planted_feet=False, torso_repair=False, torso_pose=False,
@@ -59,7 +59,7 @@ VARIANTS = (
 )
 DEFAULT_HEIGHT_VARIANT = ("full, default height 1.75 m", {}, True)
 DEFAULT_HEIGHT_M = 1.75
-# ankle joint above the floor as a share of the standing height (core.skeleton.REST_POSE_UNIT)
+# ankle joint above the floor as a share of the standing height (core.body.REST_POSE_UNIT)
 ANKLE_HEIGHT_SHARE = 0.039
 
 

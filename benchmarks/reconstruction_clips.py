@@ -7,7 +7,7 @@
 For every case with 3D truth (real-goalkeeper has none), from two sources of 2D:
 - "gt-2d": gt.json's 2D joints with the model's 3D run on the clip's images in crops from those
   joints (benchmarks/model_cue.py), so the rows measure the solve, not the tracker;
-- "tracked": our fused tracker's tracks (core.tracker.track_clip, detector on, at their stored
+- "tracked": our fused tracker's tracks (core.tracks.tracker.track_clip, detector on, at their stored
   precision), cached in WORK/CASE/fused.tracks.json, carrying the model's 3D as it tracked.
 From true 2D each case is solved as today (the model's fields dropped), with the cue at the true
 focal length, with the focal length estimated (its estimate beside the true one) and with the
@@ -35,13 +35,13 @@ import numpy as np  # noqa: E402
 from benchmarks.cases import find_cases, load_case  # noqa: E402
 from benchmarks.model_cue import LIMB, model_cue_tracks  # noqa: E402
 from benchmarks.reconstruction import DEFAULT_HEIGHT_M, actor_stature_m  # noqa: E402
-from core.camera import CameraSpec  # noqa: E402
+from core.skeleton.camera import CameraSpec  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
-from core.formats import read_tracks, write_tracks  # noqa: E402
-from core.metrics import procrustes_align, score_3d  # noqa: E402
-from core.reconstruct import solve  # noqa: E402
-from core.tracker import stored_precision, track_clip  # noqa: E402
-from core.video import open_video  # noqa: E402
+from core.io.formats import read_tracks, write_tracks  # noqa: E402
+from core.sample.metrics import procrustes_align, score_3d  # noqa: E402
+from core.skeleton.reconstruct import solve  # noqa: E402
+from core.tracks.tracker import stored_precision, track_clip  # noqa: E402
+from core.io.video import open_video  # noqa: E402
 
 TRACKS_FILE = "fused.tracks.json"
 RESULTS_FILE = "reconstruction_clips.json"

@@ -35,11 +35,11 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if REPO not in sys.path:
     sys.path.insert(0, REPO)
 
-from core import foot_contact as fc  # noqa: E402
-from core import retarget as rt  # noqa: E402
-from core.bone_mapping import auto_map  # noqa: E402
+from core.retarget import foot_contact as fc  # noqa: E402
+from core.retarget import maths as rt  # noqa: E402
+from core.retarget.bone_mapping import auto_map  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
-from core.skeleton import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT  # noqa: E402
+from core.body import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT  # noqa: E402
 
 # clip -> (BVH file, first BVH frame (1-based), frame step), from ../shared/bench/bvh/SOURCES.md
 SOURCES = {"walk": ("dataset-2_walk_normal_020.bvh", 1, 1),
@@ -96,7 +96,7 @@ VARIANTS = (("same character", 1.0), ("legs +10%", 1.1))
 
 
 def t_pose_rig(hierarchy, ankle_z, *, leg_scale=1.0):
-    """The BVH's character stood in a T-pose: a core.retarget.Rig in metres.
+    """The BVH's character stood in a T-pose: a core.retarget.maths.Rig in metres.
 
     Each joint sits at its parent joint plus its offset taken apart into the part along the
     parent bone (the offset's X, the Bandai files' bone axis; its sign flipped on the right

@@ -18,7 +18,7 @@ into WORK/made-cases (never into the repository; --no-made-cases leaves them out
 
 For every case it runs each method from the same frame-one markers in its own process pinned to one
 CPU (benchmarks/worker.py), writes the tracks to WORK/CASE/METHOD.tracks.json, scores them with
-core.metrics on the case's scored joints (16) and on the 14 MediaPipe maps (no head_top, no chest;
+core.sample.metrics on the case's scored joints (16) and on the 14 MediaPipe maps (no head_top, no chest;
 ``SHARED_JOINTS``), checks both against the reference ../shared/bench/score.py (the 14 through a
 copy of gt.json in WORK/CASE/joints14/ whose ``scored_joints`` lists them), and stops with an error
 if they disagree beyond score.py's rounding. Speed: `python -m core track` as a whole process (and
@@ -32,7 +32,7 @@ writes every row to WORK/results.json and the page --out (generated; never edit 
 The 3D hook: ``benchmarks.reconstruction.run_3d(case_dir, tracks_path, gt_tracks_path, out_dir)``
 returns a list of row dicts {"variant", "source" ("gt-2d" or "tracked"), "mpjpe_mm",
 "pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm", "bone_spread_mm", ...}; a row that names the
-skeleton.json it scored under "skeleton" is re-scored here with core.metrics and score.py, and
+skeleton.json it scored under "skeleton" is re-scored here with core.sample.metrics and score.py, and
 the run stops if they disagree with the row. Extra numeric keys become extra columns. The
 "tracked" rows use our tracker's tracks (vidmocap, else vidmocap-off).
 """
@@ -59,9 +59,9 @@ from benchmarks import page  # noqa: E402
 from benchmarks.cases import find_cases, load_case, prediction_xy, tracks_from_ground_truth  # noqa: E402
 from benchmarks.sources import write_ping_pong_clip  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
-from core.formats import read_skeleton, read_tracks, write_json, write_tracks  # noqa: E402
-from core.metrics import normalised_errors, score_2d, score_3d  # noqa: E402
-from core.skeleton import JOINT_INDEX, JOINTS  # noqa: E402
+from core.io.formats import read_skeleton, read_tracks, write_json, write_tracks  # noqa: E402
+from core.sample.metrics import normalised_errors, score_2d, score_3d  # noqa: E402
+from core.body import JOINT_INDEX, JOINTS  # noqa: E402
 from benchmarks.anchors_mediapipe import SHARED_JOINTS  # noqa: E402
 
 METHODS = ("vidmocap", "vidmocap-off", "model-alone", "mediapipe", "lk", "blender-default",
@@ -72,7 +72,7 @@ MEMORY_FRAMES = (120, 240, 480)
 
 
 class Disagreement(Exception):
-    """core.metrics and score.py give different numbers for the same files."""
+    """core.sample.metrics and score.py give different numbers for the same files."""
 
 
 def run_score_py(score_py, case_dir, tracks_path, skeleton_path=None):
@@ -99,12 +99,12 @@ def check_agreement(ours, reference, what):
     """Raise Disagreement unless every score.py metric equals ours up to score.py's rounding."""
     missing = sorted(set(reference) - set(ours))
     if missing:
-        raise Disagreement(f"{what}: core.metrics lacks {missing} that score.py reports")
+        raise Disagreement(f"{what}: core.sample.metrics lacks {missing} that score.py reports")
     for key, value in reference.items():
         # |ours - score.py| <= half a unit of score.py's last decimal (plus float slack)
         tolerance = 0.5 * 10 ** -_decimals(key) + 1e-9
         if abs(ours[key] - value) > tolerance:
-            raise Disagreement(f"{what}: {key} is {ours[key]:.6f} by core.metrics, {value} by score.py")
+            raise Disagreement(f"{what}: {key} is {ours[key]:.6f} by core.sample.metrics, {value} by score.py")
 
 
 def run_worker(args, cpu):
@@ -131,7 +131,7 @@ def shared_scored(case):
 
 def subset_case_dir(case, work, joints):
     """A folder WORK/CASE/joints14 holding a copy of the case's gt.json whose ``scored_joints``
-    lists ``joints`` (indices), so score.py scores that subset the way core.metrics does."""
+    lists ``joints`` (indices), so score.py scores that subset the way core.sample.metrics does."""
     folder = os.path.join(work, case.name, f"joints{len(joints)}")
     path = os.path.join(folder, "gt.json")
     if not os.path.exists(path):
@@ -193,7 +193,7 @@ def per_joint_pck20(tracks, case):
 
 
 def score_3d_rows(case, rows, score_py):
-    """Check the 3D rows' metrics against core.metrics and score.py where a skeleton file is named."""
+    """Check the 3D rows' metrics against core.sample.metrics and score.py where a skeleton file is named."""
     for row in rows:
         skeleton_path = row.get("skeleton")
         if not skeleton_path:
@@ -203,7 +203,7 @@ def score_3d_rows(case, rows, score_py):
         for key in ("mpjpe_mm", "pa_mpjpe_mm", "abs_mpjpe_mm", "accel_mm"):
             if key in row and abs(row[key] - ours[key]) > 0.05 + 1e-9:
                 raise Disagreement(f"{case.name}/3D {row.get('variant')}: run_3d says {key} "
-                                   f"{row[key]}, core.metrics {ours[key]:.3f}")
+                                   f"{row[key]}, core.sample.metrics {ours[key]:.3f}")
         if score_py:
             reference = run_score_py(score_py, case.folder, row["tracks_path"], skeleton_path)
             check_agreement(dict(ours, **score_2d(
@@ -335,10 +335,10 @@ def foot_contact_rows(case, rows_3d):
     """Foot contact on our own reconstruction (what Build Skeleton keys): for every 3D row of
     the case that names its skeleton, the feet's sliding and drift on the frames gt.json has
     them planted (benchmarks.retarget.planted_frames), raw and after
-    core.foot_contact.clean_foot_contact, in the skeleton's own world frame."""
+    core.retarget.foot_contact.clean_foot_contact, in the skeleton's own world frame."""
     from benchmarks.retarget import planted_frames
-    from core.foot_contact import clean_foot_contact, contact_drift, sliding_speed
-    from core.skeleton import JOINT_INDEX
+    from core.retarget.foot_contact import clean_foot_contact, contact_drift, sliding_speed
+    from core.body import JOINT_INDEX
     ankles = [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]]
     truth = _true_world_joints(case)
     if truth is None:

@@ -1,4 +1,4 @@
-"""Frame sources for timing and memory runs (the same interface as core.video.VideoSource).
+"""Frame sources for timing and memory runs (the same interface as core.io.video.VideoSource).
 
 ``DecodedClip`` decodes a clip once into memory so a tracker's frames-per-second excludes video
 decoding; ``write_ping_pong_clip`` makes a longer movie from a short one (forward, backward,
@@ -10,11 +10,11 @@ import time
 import cv2
 
 from core.errors import VidmocapError
-from core.video import open_video
+from core.io.video import open_video
 
 
 class DecodedClip:
-    """All frames of a clip held in memory; attributes and methods as core.video.VideoSource.
+    """All frames of a clip held in memory; attributes and methods as core.io.video.VideoSource.
 
     decode_seconds: wall time the decoding took.
     """

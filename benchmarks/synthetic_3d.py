@@ -5,7 +5,7 @@ bench's four clips.
     python benchmarks/synthetic_3d.py --timing    # seconds to solve a 300-frame walk
                                                   # (also with a landmark-model cue)
 
-Seven clips (core.synthetic's walk, run and wave motions, seed 11, 90 frames at 30 fps, a
+Seven clips (core.sample's walk, run and wave motions, seed 11, 90 frames at 30 fps, a
 1.7 m body, a 900 px camera looking at the path's middle from 3.5-9 m, 1 px of seeded
 Gaussian noise on every joint), solved with the true focal length and height by the full
 method; prints mpjpe / pa_mpjpe (mm) per clip and their averages.
@@ -23,11 +23,11 @@ if REPO not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from core.camera import CameraSpec  # noqa: E402
-from core.formats import Tracks  # noqa: E402
-from core.metrics import score_3d  # noqa: E402
-from core.reconstruct import solve  # noqa: E402
-from core.synthetic import (look_at_camera, project, run_motion, walk_motion,  # noqa: E402
+from core.skeleton.camera import CameraSpec  # noqa: E402
+from core.io.formats import Tracks  # noqa: E402
+from core.sample.metrics import score_3d  # noqa: E402
+from core.skeleton.reconstruct import solve  # noqa: E402
+from core.sample import (look_at_camera, project, run_motion, walk_motion,  # noqa: E402
                             wave_motion, world_to_camera)
 
 SIZE = (960, 540)

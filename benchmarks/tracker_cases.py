@@ -39,7 +39,7 @@ def selected_cases(args):
     case of ``args.clips`` named in ``args.only`` (all when not given)."""
     from benchmarks.cases import find_cases, load_case
     from benchmarks.sources import DecodedClip
-    from core.tracker import TrackerOptions
+    from core.tracks.tracker import TrackerOptions
 
     options = TrackerOptions(**json.loads(args.options))
     wanted = set(args.only.split(",")) if args.only else None
@@ -53,10 +53,10 @@ def selected_cases(args):
 def jittered_markers(markers, seed, sigma):
     """The markers of one run of the jitter protocol: seed 0 as given, seed k > 0 plus
     Gaussian noise of ``sigma`` px from numpy default_rng(k) (what an artist's hand varies by).
-    markers: core.formats.Markers; returns a new Markers."""
+    markers: core.io.formats.Markers; returns a new Markers."""
     import numpy as np
 
-    from core.formats import Markers
+    from core.io.formats import Markers
 
     xy = np.asarray(markers.xy, np.float64)
     if seed:

@@ -28,7 +28,7 @@ STAGES = ("working image", "optical flow", "block searches")
 
 def timed_run_class():
     """A TrackingRun that adds the CPU seconds of its per-frame stages to ``self.seconds``."""
-    from core.tracker import TrackingRun
+    from core.tracks.tracker import TrackingRun
 
     def timed(name, method):
         def wrapper(self, *args, **kwargs):

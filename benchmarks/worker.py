@@ -38,25 +38,25 @@ def _status_kib(field):
 
 
 def detector_tracker(detector):
-    """core.tracker.track_clip with ``detector`` ("on" / "off") bound; VidmocapError where this
+    """core.tracks.tracker.track_clip with ``detector`` ("on" / "off") bound; VidmocapError where this
     branch's tracker has no detector (the paper's tracker alone is then what "off" means)."""
     import functools
     import inspect
 
     from core.errors import VidmocapError
-    from core.tracker import track_clip
+    from core.tracks.tracker import track_clip
     if "detector" in inspect.signature(track_clip).parameters:
         return functools.partial(track_clip, detector=detector)
     if detector == "off":
         return track_clip
-    raise VidmocapError("core.tracker.track_clip has no detector on this branch: only the "
+    raise VidmocapError("core.tracks.tracker.track_clip has no detector on this branch: only the "
                         "paper's tracker (detector off) can run")
 
 
 def run_track(case_dir, method, tracks_out, venv=None):
     from benchmarks.cases import load_case
     from benchmarks.sources import DecodedClip
-    from core.formats import write_tracks
+    from core.io.formats import write_tracks
 
     case = load_case(case_dir)
     result = {"method": method, "case": case.name}
@@ -85,7 +85,7 @@ def run_track(case_dir, method, tracks_out, venv=None):
     result.update(timings)
     if method == "mediapipe":
         from benchmarks.anchors_mediapipe import tracks_document
-        from core.formats import write_json
+        from core.io.formats import write_json
         write_json(tracks_out, tracks_document(tracks))
     else:
         write_tracks(tracks_out, tracks)
@@ -101,8 +101,8 @@ def run_memory(clip, markers_path, frame_count, detector="on"):
     import resource
     import tracemalloc
 
-    from core.formats import read_markers
-    from core.video import open_video
+    from core.io.formats import read_markers
+    from core.io.video import open_video
 
     track_clip = detector_tracker(detector)
     source = open_video(clip)

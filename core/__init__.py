@@ -5,6 +5,6 @@ inside is relative.
 """
 
 from .errors import VidmocapError
-from .skeleton import BONES, JOINTS
+from .body import BONES, JOINTS
 
 __all__ = ["VidmocapError", "JOINTS", "BONES"]

@@ -130,10 +130,10 @@ def stage(stage_dir, manifest_text, wheels):
 
 def stage_model(stage_dir):
     """Bundle the landmark model and its licence into the staged extension's models/ folder
-    (``core.landmarks.model.BUNDLED_DIR``), fetched once into the user cache if need be."""
+    (``core.tracks.landmarks.model.BUNDLED_DIR``), fetched once into the user cache if need be."""
     sys.path.insert(0, REPO)
     from core.errors import VidmocapError
-    from core.landmarks import model
+    from core.tracks.landmarks import model
 
     try:
         path = model.fetch_model(log=lambda line: print(line, file=sys.stderr))

@@ -3,7 +3,7 @@
     python scripts/demo.py OUT_DIR [--frames N]          (with the bpy module installed)
     blender -b --python scripts/demo.py -- OUT_DIR [--frames N]
 
-1. renders the built-in sample (core.synthetic: a person walking in a cluttered room) into
+1. renders the built-in sample (core.sample: a person walking in a cluttered room) into
    OUT_DIR/sample/ with its frame-one markers and ground truth;
 2. converts it as the headless command does (vidmocap_addon.pipeline.convert: track the 16
    joints, reconstruct in 3D, key an armature): OUT_DIR/result.blend, OUT_DIR/result.bvh, and
@@ -23,7 +23,8 @@ sys.path.insert(0, REPO)
 import bpy  # noqa: E402
 
 import vidmocap_addon  # noqa: E402
-from core import cli_demo, formats  # noqa: E402
+from core.cli import demo as cli_demo  # noqa: E402
+from core.io import formats  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
 from core.progress import StderrProgress  # noqa: E402
 from vidmocap_addon import clip_data, pipeline  # noqa: E402

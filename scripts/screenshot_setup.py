@@ -51,8 +51,8 @@ OPENCV_WHEEL = extension_opencv()
 import bpy  # noqa: E402
 
 import vidmocap_addon  # noqa: E402
-from core.formats import read_markers  # noqa: E402
-from core.synthetic import render_case  # noqa: E402
+from core.io.formats import read_markers  # noqa: E402
+from core.sample import render_case  # noqa: E402
 from vidmocap_addon import clip_data, pipeline  # noqa: E402
 
 FOLDER = "/tmp/vidmocap-screenshot"
@@ -84,7 +84,7 @@ def open_clip():
     open(os.path.join(FOLDER, "steps.log"), "w").close()
     import cv2
 
-    from core.landmarks.blazepose import tflite_unsupported
+    from core.tracks.landmarks.blazepose import tflite_unsupported
     log(f"opencv: {cv2.__version__} from {OPENCV_WHEEL} ({os.path.dirname(cv2.__file__)}); "
         f"reads the landmark model: {tflite_unsupported() or 'yes'}")
     clip = pipeline.load_clip(os.path.join(FOLDER, "clip.mp4"), "walk")

@@ -18,7 +18,7 @@ sys.path.insert(0, REPO)
 import bpy  # noqa: E402
 
 import vidmocap_addon  # noqa: E402
-from core.formats import read_markers  # noqa: E402
+from core.io.formats import read_markers  # noqa: E402
 from vidmocap_addon import anim_compat, clip_data, pipeline  # noqa: E402
 
 result = {"events": []}

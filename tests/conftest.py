@@ -17,11 +17,11 @@ def rng():
 
 @pytest.fixture(scope="session")
 def landmark_model():
-    """The landmark model, loaded once (core.landmarks.LandmarkModel): fetched if need be,
+    """The landmark model, loaded once (core.tracks.landmarks.LandmarkModel): fetched if need be,
     and the test skipped only where it cannot be fetched."""
     from core.errors import VidmocapError
-    from core.landmarks import LandmarkModel
-    from core.landmarks import model
+    from core.tracks.landmarks import LandmarkModel
+    from core.tracks.landmarks import model
 
     try:
         return LandmarkModel(model.fetch_model())
@@ -45,7 +45,7 @@ def _landmark_model_in_the_chroot(request):
     import shutil
 
     from core.errors import VidmocapError
-    from core.landmarks import model
+    from core.tracks.landmarks import model
 
     chroot = pathlib.Path(os.environ.get("VIDMOCAP_CHROOT", "/opt/vidmocap-trixie"))
     target = chroot / "root" / ".cache" / "vidmocap"

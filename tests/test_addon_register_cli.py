@@ -47,7 +47,7 @@ def test_anim_shim_keys_in_bulk_and_never_stacks():
 def test_pose_rotations_reproduce_a_rotated_rest_pose(rng):
     """Joints of the rest pose turned by a known rotation give that rotation on the root bone and
     identity on every other bone (nothing bends)."""
-    from core.skeleton import BONES, JOINT_INDEX, REST_POSE_UNIT
+    from core.body import BONES, JOINT_INDEX, REST_POSE_UNIT
     from scipy.spatial.transform import Rotation
     from vidmocap_addon.armature import parent_bones
     rest = np.array([REST_POSE_UNIT[j] for j in JOINT_INDEX]) * 1.8
@@ -78,9 +78,9 @@ def addon():
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory, addon):
-    synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic missing")
-    pytest.importorskip("core.tracker", reason="core.tracker not written yet")
-    pytest.importorskip("core.reconstruct", reason="core.reconstruct not written yet")
+    synthetic = pytest.importorskip("core.sample", reason="core.sample missing")
+    pytest.importorskip("core.tracks.tracker", reason="core.tracks.tracker not written yet")
+    pytest.importorskip("core.skeleton.reconstruct", reason="core.skeleton.reconstruct not written yet")
     folder = tmp_path_factory.mktemp("clips")
     synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=8, image_size=(256, 144))
     focal = json.loads((folder / "walk" / "gt.json").read_text())["camera"]["focal_px"]
@@ -182,9 +182,9 @@ def walk_320(tmp_path_factory, addon):
     """A 12-frame generated walk at 320 x 180, and a .blend holding a Mixamo-named rig
     ("Mixamo": A-pose, random rolls, centimetres under a turned object, a mesh parented to it)
     and a lamp."""
-    synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic missing")
-    pytest.importorskip("core.tracker", reason="core.tracker not written yet")
-    pytest.importorskip("core.reconstruct", reason="core.reconstruct not written yet")
+    synthetic = pytest.importorskip("core.sample", reason="core.sample missing")
+    pytest.importorskip("core.tracks.tracker", reason="core.tracks.tracker not written yet")
+    pytest.importorskip("core.skeleton.reconstruct", reason="core.skeleton.reconstruct not written yet")
     from test_addon_retarget import save_character_blend
     folder = tmp_path_factory.mktemp("walk320")
     synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=12, image_size=(320, 180))
@@ -247,7 +247,7 @@ def test_cli_fbx_of_the_skeleton_and_folder_form(walk_320, tmp_path, capsys):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.import_scene.fbx(filepath=str(tmp_path / "out" / "walk.fbx"), anim_offset=0.0)
     (imported,) = [o for o in bpy.data.objects if o.type == 'ARMATURE']
-    from core.skeleton import BONES
+    from core.body import BONES
     assert {b.name for b in imported.data.bones} == {name for name, _h, _t in BONES}
 
 

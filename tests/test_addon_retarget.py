@@ -13,9 +13,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from core import retarget as rt  # noqa: E402
-from core.skeleton import BONES, JOINT_INDEX as J  # noqa: E402
-from core.synthetic import walk_motion  # noqa: E402
+from core.retarget import maths as rt  # noqa: E402
+from core.body import BONES, JOINT_INDEX as J  # noqa: E402
+from core.sample import walk_motion  # noqa: E402
 
 HEIGHT = 1.75
 FPS = 30
@@ -217,7 +217,7 @@ def test_metarig_follows_the_source(scene):
     centre) feet within 6 cm, hands within 15 cm (its shorter arms and torso); limbs untwisted;
     with foot contact on, the planted feet hold within 1 cm."""
     from vidmocap_addon import retarget as addon_rt
-    from core import foot_contact as fc
+    from core.retarget import foot_contact as fc
     joints = walk_motion(N_FRAMES, fps=FPS, height_m=HEIGHT)
     source = _vidmocap_source(scene, joints)
     target = _metarig(scene)
@@ -322,7 +322,7 @@ def test_generated_rigify_rig_follows_the_source(scene):
     that follow other controls through constraints, so it takes the evaluated path. Its limbs
     (the ORG bones the deform bones follow) point where the source's point within 0.5 deg; with
     foot contact on, the planted feet hold within 1 cm."""
-    from core import foot_contact as fc
+    from core.retarget import foot_contact as fc
     from vidmocap_addon import retarget as addon_rt
     joints = walk_motion(24, fps=FPS, height_m=HEIGHT)
     source = _vidmocap_source(scene, joints)

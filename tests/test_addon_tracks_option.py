@@ -20,10 +20,10 @@ def addon():
 
 
 def test_run_with_given_tracks_keys_those_tracks(addon, tmp_path, capsys):
-    from core.formats import read_markers, read_tracks, write_tracks
-    from core.synthetic import render_case
-    from core.tracker import track_clip
-    from core.video import open_video
+    from core.io.formats import read_markers, read_tracks, write_tracks
+    from core.sample import render_case
+    from core.tracks.tracker import track_clip
+    from core.io.video import open_video
 
     case = render_case(str(tmp_path / "walk"), motion="walk", n_frames=8, image_size=(256, 144),
                        seed=5)
@@ -42,8 +42,8 @@ def test_run_with_given_tracks_keys_those_tracks(addon, tmp_path, capsys):
 
 
 def test_tracks_of_another_size_fail_with_one_line(addon, tmp_path, capsys):
-    from core.formats import Tracks, write_tracks
-    from core.synthetic import render_case
+    from core.io.formats import Tracks, write_tracks
+    from core.sample import render_case
 
     case = render_case(str(tmp_path / "walk"), motion="walk", n_frames=4, image_size=(256, 144),
                        seed=5)

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic (generated clips) missing")
-pytest.importorskip("core.tracker", reason="core.tracker not written yet")
-pytest.importorskip("core.reconstruct", reason="core.reconstruct not written yet")
+synthetic = pytest.importorskip("core.sample", reason="core.sample (generated clips) missing")
+pytest.importorskip("core.tracks.tracker", reason="core.tracks.tracker not written yet")
+pytest.importorskip("core.skeleton.reconstruct", reason="core.skeleton.reconstruct not written yet")
 
 import vidmocap_addon  # noqa: E402
-from core.formats import read_markers  # noqa: E402
-from core.skeleton import BONES, JOINTS  # noqa: E402
+from core.io.formats import read_markers  # noqa: E402
+from core.body import BONES, JOINTS  # noqa: E402
 from vidmocap_addon import anim_compat, clip_data, pipeline, tracking  # noqa: E402
 
 N_FRAMES = 12
@@ -307,7 +307,7 @@ def test_a_clip_starting_later_in_the_scene_keys_scene_frames(clip, case):
 
 def _keyed_joints(arm, frames):
     """(F, 16, 3) world joints of the keyed armature (its bones' heads and tails) on frames."""
-    from core.skeleton import JOINT_INDEX
+    from core.body import JOINT_INDEX
     scene = bpy.context.scene
     out = np.zeros((len(frames), len(JOINTS), 3))
     for i, frame in enumerate(frames):
@@ -327,10 +327,10 @@ LEG_JOINTS = ("knee_l", "ankle_l", "knee_r", "ankle_r")
 
 
 def test_build_skeleton_cleans_foot_contact_and_off_keys_the_raw_solve(clip, case):
-    """Foot Contact on keys core.foot_contact.clean_foot_contact of the solve's world joints:
+    """Foot Contact on keys core.retarget.foot_contact.clean_foot_contact of the solve's world joints:
     knees and ankles move, every other joint is keyed exactly as with it off; off keys the raw
     solve."""
-    from core.foot_contact import clean_foot_contact
+    from core.retarget.foot_contact import clean_foot_contact
     from vidmocap_addon import armature
     folder, _camera = case
     bpy.ops.vidmocap.add_joint_markers()
@@ -361,8 +361,8 @@ def test_keyed_armature_feet_stay_planted(clip, noise_m, bound_m):
     """A walk whose stance feet slide 3 cm a step (tests/test_foot_contact._planted_walk, plus
     seeded ankle noise), keyed the way Build Skeleton keys it: planted-foot drift of the keyed
     armature below docs/retarget.md's bounds (1 mm; 5 mm with 3 mm noise)."""
-    from core.foot_contact import contact_drift
-    from core.formats import Skeleton3D
+    from core.retarget.foot_contact import contact_drift
+    from core.io.formats import Skeleton3D
     from test_foot_contact import _planted_walk
     from vidmocap_addon import armature
     walk, stance = _planted_walk(np.random.default_rng(5), slide_m=0.03, noise_m=noise_m)

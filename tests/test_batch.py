@@ -1,4 +1,4 @@
-"""The batch command (core.batch, core.batch_engine, core.cli_batch) on six short synthetic clips:
+"""The batch command (core.batch.tasks, core.batch.engine, core.cli.batch) on six short synthetic clips:
 serial against a 2-process local Dask cluster (loopback), a broken clip, a worker killed
 mid-clip, reruns, Ctrl-C, bad options, and the Blender outputs through the bpy module."""
 
@@ -16,9 +16,9 @@ import time
 import pytest
 
 from benchmarks.batch_throughput import make_clips
-from core import batch
-from core.batch_engine import open_engine, run_batch
-from core.cli import main
+from core.batch import tasks as batch
+from core.batch.engine import open_engine, run_batch
+from core.cli.main import main
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 N_CLIPS = 6
@@ -282,8 +282,8 @@ def test_worker_killed_mid_clip_every_clip_converted_once(clips, serial, client,
 
 
 def test_core_imports_dask_only_inside_the_batch_command():
-    code = ("import sys, core.cli, core.batch, core.batch_engine, core.cli_batch\n"
-            "core.cli.build_parser()\n"
+    code = ("import sys, core.cli.main, core.batch.tasks, core.batch.engine, core.cli.batch\n"
+            "core.cli.main.build_parser()\n"
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
                          env=dict(os.environ, PYTHONPATH=REPO), check=True, timeout=WAIT_S)
@@ -293,8 +293,8 @@ def test_core_imports_dask_only_inside_the_batch_command():
 
 
 def test_unreachable_scheduler_exits_2(clips, tmp_path, capsys, monkeypatch):
-    import core.batch_engine
-    monkeypatch.setattr(core.batch_engine, "CONNECT_TIMEOUT_S", 2)
+    import core.batch.engine
+    monkeypatch.setattr(core.batch.engine, "CONNECT_TIMEOUT_S", 2)
     out = tmp_path / "out"
     assert main(["batch", clips, "--out-dir", str(out), "--scheduler", "tcp://127.0.0.1:9"]
                 + OPTIONS) == 2

@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from benchmarks.batch_throughput import make_clips
-from core.cli import main
+from core.cli.main import main
 from blender_chroot import MARKS, TOOL
 
 pytestmark = MARKS

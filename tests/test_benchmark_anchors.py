@@ -12,10 +12,10 @@ import pytest
 
 from benchmarks import anchors_mediapipe, anchors_model, made_cases, run
 from benchmarks.cases import load_case, prediction_xy
-from core.formats import read_tracks
-from core.landmarks import LIMB_LANDMARK, MIRROR
-from core.metrics import score_2d
-from core.skeleton import JOINT_INDEX, JOINTS
+from core.io.formats import read_tracks
+from core.tracks.landmarks import LIMB_LANDMARK, MIRROR
+from core.sample.metrics import score_2d
+from core.body import JOINT_INDEX, JOINTS
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -107,7 +107,7 @@ def test_scores_on_14_joints_agree_with_score_py(tmp_path):
     tracks.xy[:, JOINT_INDEX["head_top"]] += 400.0
     tracks.xy[2] = np.nan
     path = str(tmp_path / "mediapipe.tracks.json")
-    from core.formats import write_json
+    from core.io.formats import write_json
     write_json(path, anchors_mediapipe.tracks_document(tracks))
     shared = run.shared_scored(case)
     assert [JOINTS[j] for j in shared] == list(anchors_mediapipe.SHARED_JOINTS)
@@ -183,7 +183,7 @@ def test_page_judges_issue_12_targets_on_fake_rows():
 
 
 def test_made_held_out_like_motions():
-    from core.metrics import bone_lengths_over_frames
+    from core.sample.metrics import bone_lengths_over_frames
     bend = made_cases.bend_over_motion()
     raised = made_cases.arms_raised_motion()
     for xyz in (bend, raised):
@@ -207,7 +207,7 @@ def test_a_failed_method_scores_lost(tmp_path):
     _tiny_case(folder)
     case = load_case(folder)
     path = str(tmp_path / "failed.tracks.json")
-    from core.formats import write_json
+    from core.io.formats import write_json
     write_json(path, run.failed_tracks_document(case))
     scores = score_2d(prediction_xy(read_tracks(path), case), case.true_xy, case.visible,
                       case.scored)

@@ -6,7 +6,7 @@ import numpy as np
 
 from benchmarks.cases import load_case, tracks_from_ground_truth
 from benchmarks.e2e_jitter import cached_tracks, solve_scores
-from core.synthetic import render_case
+from core.sample import render_case
 
 
 def test_cached_tracks_are_tracked_once_and_jittered_by_seed(tmp_path):

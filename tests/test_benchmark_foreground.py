@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from benchmarks.foreground_oracle import off_body_share, true_body_mask
-from core.skeleton import JOINT_INDEX, JOINTS, REST_POSE_UNIT
+from core.body import JOINT_INDEX, JOINTS, REST_POSE_UNIT
 
 
 def front_pose(height_px=400.0, origin=(300.0, 50.0)):

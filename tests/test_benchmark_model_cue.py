@@ -4,8 +4,8 @@ taken with the same labelling (known answers, no model run)."""
 import numpy as np
 
 from benchmarks.model_cue import LIMB, body_up, matched_labelling, model_joints_3d
-from core.landmarks import LIMB_LANDMARK, MIRROR
-from core.skeleton import JOINT_INDEX
+from core.tracks.landmarks import LIMB_LANDMARK, MIRROR
+from core.body import JOINT_INDEX
 
 
 def _landmarks_at(joints):

@@ -18,7 +18,7 @@ import pytest
 from blender_chroot import ACTION_CURVES, MARKS, REPO, TOOL
 
 pytestmark = MARKS
-synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic (generated clips) missing")
+synthetic = pytest.importorskip("core.sample", reason="core.sample (generated clips) missing")
 
 N_FRAMES = 10
 READ_BACK = """
@@ -46,7 +46,7 @@ MAKE_RIG = """
 import sys
 sys.path.insert(0, {repo!r})
 import bpy
-from core.skeleton import REST_POSE_UNIT
+from core.body import REST_POSE_UNIT
 p = {{k: tuple(1.1 * 1.75 * c for c in v) for k, v in REST_POSE_UNIT.items()}}
 mid = tuple((a + b) / 2 for a, b in zip(p["pelvis"], p["chest"]))
 bones = [("Hips", None, p["pelvis"], mid), ("Spine", "Hips", mid, p["chest"]),
@@ -215,8 +215,8 @@ OVERLAY_H264 = """
 import json, sys
 sys.path.insert(0, {repo!r})
 import cv2
-from core.overlay import fourcc_text, write_overlay_video
-from core.synthetic import render_case
+from core.io.overlay import fourcc_text, write_overlay_video
+from core.sample import render_case
 case = render_case({folder!r}, n_frames=10, image_size=(320, 180), seed=11)
 notes = []
 fourcc = write_overlay_video(case.clip_path, case.truth_tracks(), {out!r}, note=notes.append)

@@ -1,15 +1,15 @@
-"""Bone lengths from the clip (core.bone_lengths): the legs' jitter cap, the key triangle's
+"""Bone lengths from the clip (core.skeleton.bone_lengths): the legs' jitter cap, the key triangle's
 shape against a sliding chest track, the legs' left/right agreement."""
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from core.bone_lengths import (LEG_AGREEMENT_LOG, agreeing_legs, clip_bone_lengths,
+from core.skeleton.bone_lengths import (LEG_AGREEMENT_LOG, agreeing_legs, clip_bone_lengths,
                                key_triangle_shape, length_jitter_px, table_lengths,
                                track_noise_px)
-from core.reconstruct import SolveOptions
-from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, run_motion, walk_motion, world_to_camera
+from core.skeleton.reconstruct import SolveOptions
+from core.body import JOINT_INDEX
+from core.sample import look_at_camera, project, run_motion, walk_motion, world_to_camera
 
 LEGS = [JOINT_INDEX[name] for name in ("knee_l", "knee_r", "ankle_l", "ankle_r")]
 
@@ -46,7 +46,7 @@ def test_the_legs_jitter_cap_keeps_a_runners_legs_long():
                                         axis=1))
     true_ratio = (length("hip_l", "knee_l") + length("knee_l", "ankle_l")) / length("pelvis",
                                                                                     "chest")
-    # the bounds on the lightly smoothed tracks, as core.reconstruct.solve measures them
+    # the bounds on the lightly smoothed tracks, as core.skeleton.reconstruct.solve measures them
     smooth = gaussian_filter1d(xy, SolveOptions().track_sigma_s * 30.0, axis=0, mode="nearest")
     ratios = []
     for noise in (raw, capped):

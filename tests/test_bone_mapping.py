@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from core import bone_mapping as bm
+from core.retarget import bone_mapping as bm
 from core.errors import VidmocapError
 
 MIXAMO = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2",

@@ -1,14 +1,14 @@
-"""core.bvh.write_bvh: a BVH whose forward kinematics gives back the skeleton."""
+"""core.retarget.bvh.write_bvh: a BVH whose forward kinematics gives back the skeleton."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.bvh import Z_UP_TO_Y_UP, write_bvh
+from core.retarget.bvh import Z_UP_TO_Y_UP, write_bvh
 from core.errors import VidmocapError
-from core.formats import Skeleton3D
-from core.skeleton import JOINT_INDEX, JOINTS, bone_lengths
-from core.synthetic import walk_motion
+from core.io.formats import Skeleton3D
+from core.body import JOINT_INDEX, JOINTS, bone_lengths
+from core.sample import walk_motion
 
 
 def _read_bvh(path):

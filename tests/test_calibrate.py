@@ -1,11 +1,11 @@
-"""core.calibrate: the key triangle's pose (eqs 6-9 seeded by P3P) and eqs 10-11."""
+"""core.skeleton.calibrate: the key triangle's pose (eqs 6-9 seeded by P3P) and eqs 10-11."""
 
 import numpy as np
 import pytest
 
-from core.calibrate import (calibrate_first_frame, key_triangle_model, newton_line_pose,
+from core.skeleton.calibrate import (calibrate_first_frame, key_triangle_model, newton_line_pose,
                             rotation_from_vector, triangle_from_previous)
-from core.camera import project
+from core.skeleton.camera import project
 from core.errors import VidmocapError
 
 FOCAL = 900.0

@@ -1,9 +1,9 @@
-"""core.camera: intrinsics from mm or px, the principal point, rays and projection."""
+"""core.skeleton.camera: intrinsics from mm or px, the principal point, rays and projection."""
 
 import numpy as np
 import pytest
 
-from core.camera import CameraSpec, pixel_rays, project
+from core.skeleton.camera import CameraSpec, pixel_rays, project
 from core.errors import VidmocapError
 
 

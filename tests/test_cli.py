@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from core.cli import main
-from core.formats import read_tracks
-from core.synthetic import render_case
+from core.cli.main import main
+from core.io.formats import read_tracks
+from core.sample import render_case
 
 
 @pytest.fixture(scope="module")
@@ -130,11 +130,11 @@ def test_core_imports_without_blender():
     code = ("import importlib, pkgutil, sys\n"
             "sys.modules['bpy'] = None\n"  # makes `import bpy` raise ImportError
             "sys.modules['mathutils'] = None\n"
-            "import core, core.cli, core.formats, core.video\n"
+            "import core, core.cli.main, core.io.formats, core.io.video\n"
             "for module in pkgutil.iter_modules(core.__path__):\n"
             "    if module.name != '__main__':\n"
             "        importlib.import_module('core.' + module.name)\n"
-            "core.cli.build_parser()\n"
+            "core.cli.main.build_parser()\n"
             "print('ok')\n")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=_repo(), timeout=120)
@@ -174,9 +174,9 @@ def test_demo_scores_a_reconstruction_against_the_samples_truth(case, capsys):
     summary prints both scores."""
     import numpy as np
 
-    from core import cli_demo
-    from core.formats import Skeleton3D
-    from core.skeleton import JOINT_INDEX
+    from core.cli import demo as cli_demo
+    from core.io.formats import Skeleton3D
+    from core.body import JOINT_INDEX
 
     result = cli_demo.DemoResult(out_dir="unused", sample=case)
     frames = case.frames.copy()

@@ -13,12 +13,12 @@ import sys
 import numpy as np
 import pytest
 
-from core import cli
+from core.cli import main as cli
 from core.errors import VidmocapError
-from core.formats import read_tracks
-from core.skeleton import HEIGHT_RANGE_M, check_height
-from core.synthetic import render_case
-from core.video import numbered_sequence, open_video
+from core.io.formats import read_tracks
+from core.body import HEIGHT_RANGE_M, check_height
+from core.sample import render_case
+from core.io.video import numbered_sequence, open_video
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -218,8 +218,8 @@ def test_run_with_frames_writes_its_files_and_a_summary(capsys, tmp_path, case):
 
 
 def test_the_summary_counts_the_lost_joint_frames(capsys):
-    from core.cli_common import print_summary
-    from core.formats import Tracks
+    from core.cli.common import print_summary
+    from core.io.formats import Tracks
 
     confidence = np.ones((4, 16))
     confidence[1, :3] = 0.1
@@ -235,11 +235,11 @@ def test_the_summary_counts_the_lost_joint_frames(capsys):
 
 @pytest.mark.parametrize("umask", [0o022, 0o027, 0o002])
 def test_written_files_follow_the_umask(tmp_path, case, umask):
-    from core.bvh import write_bvh
-    from core.formats import Skeleton3D, write_tracks
-    from core.overlay import write_contact_sheet, write_overlay_video
-    from core.tracker import track_clip
-    from core.formats import read_markers
+    from core.retarget.bvh import write_bvh
+    from core.io.formats import Skeleton3D, write_tracks
+    from core.io.overlay import write_contact_sheet, write_overlay_video
+    from core.tracks.tracker import track_clip
+    from core.io.formats import read_markers
 
     tracks = track_clip(open_video(case.clip_path), read_markers(case.markers_path), last=3)
     skeleton = Skeleton3D(tracks.frames, case.xyz_cam[:3], 300.0, np.array([159.5, 89.5]))

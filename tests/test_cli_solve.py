@@ -4,10 +4,10 @@ focal length; degenerate tracks and a doubly given camera exit 2 with one line a
 import numpy as np
 import pytest
 
-from core.cli import main
-from core.formats import Tracks, read_skeleton, write_tracks
-from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, walk_motion
+from core.cli.main import main
+from core.io.formats import Tracks, read_skeleton, write_tracks
+from core.body import JOINT_INDEX
+from core.sample import look_at_camera, project, walk_motion
 
 SIZE = (960, 540)
 FOCAL = 900.0

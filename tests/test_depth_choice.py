@@ -1,15 +1,15 @@
-"""Centre to fringe hypotheses (core.depth_choice) and the key triangle's shape from the image."""
+"""Centre to fringe hypotheses (core.skeleton.depth_choice) and the key triangle's shape from the image."""
 
 import numpy as np
 import pytest
 
-from core import depth_choice
-from core.bone_lengths import key_triangle_shape, table_lengths
-from core.key_triangle import KEY_INDEX, body_axes
-from core.reconstruct import (FOREARM_TURN, _group_unary, forearm_turn_out, group_step_cost,
+from core.skeleton import depth_choice
+from core.skeleton.bone_lengths import key_triangle_shape, table_lengths
+from core.skeleton.key_triangle import KEY_INDEX, body_axes
+from core.skeleton.reconstruct import (FOREARM_TURN, _group_unary, forearm_turn_out, group_step_cost,
                              hinge_twist)
-from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, run_motion, walk_motion, wave_motion
+from core.body import JOINT_INDEX
+from core.sample import look_at_camera, project, run_motion, walk_motion, wave_motion
 
 
 def _states_and_truth(known, limb):

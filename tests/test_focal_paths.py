@@ -1,11 +1,11 @@
-"""One clip, one focal length: the command line's path (core.tracker + core.reconstruct) and the
+"""One clip, one focal length: the command line's path (core.tracks.tracker + core.skeleton.reconstruct) and the
 headless Blender batch (vidmocap_addon.pipeline.convert) estimate the same focal length.
 
 Blender keeps its markers as float32 normalised coordinates; the command line holds its
-markers at that precision (core.tracker.marker_precision), since the tracker's choices can turn on a
+markers at that precision (core.tracks.tracker.marker_precision), since the tracker's choices can turn on a
 hundred-thousandth of a pixel (bench walk: 3e-5 px in the frame-one markers moved the tracks by
 45 px and the estimated focal from 804 to 689 px); and the command line solves its tracks at
-the precision they are stored at (core.tracker.stored_precision), as the batch solves what it
+the precision they are stored at (core.tracks.tracker.stored_precision), as the batch solves what it
 reads back from its markers."""
 
 import numpy as np
@@ -14,11 +14,11 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import vidmocap_addon  # noqa: E402
-from core import synthetic  # noqa: E402
-from core.formats import read_markers  # noqa: E402
-from core.reconstruct import solve  # noqa: E402
-from core.tracker import marker_precision, stored_precision, track_clip  # noqa: E402
-from core.video import open_video  # noqa: E402
+from core import sample as synthetic  # noqa: E402
+from core.io.formats import read_markers  # noqa: E402
+from core.skeleton.reconstruct import solve  # noqa: E402
+from core.tracks.tracker import marker_precision, stored_precision, track_clip  # noqa: E402
+from core.io.video import open_video  # noqa: E402
 from vidmocap_addon import clip_data, pipeline  # noqa: E402
 
 N_FRAMES = 20
@@ -52,7 +52,7 @@ def test_marker_precision_is_blenders(rng):
 
 def test_command_line_and_blender_batch_estimate_the_same_focal(case, addon, tmp_path):
     clip_path, markers_path = str(case / "clip.mp4"), str(case / "markers.json")
-    # what `python -m core run` tracks and solves (core.cli_solve.run_command)
+    # what `python -m core run` tracks and solves (core.cli.solve.run_command)
     markers = read_markers(markers_path)
     markers.xy = marker_precision(markers.xy, markers.image_size)
     tracks = stored_precision(track_clip(open_video(clip_path), markers))

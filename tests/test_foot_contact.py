@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from core import foot_contact as fc
-from core import retarget as rt
+from core.retarget import foot_contact as fc
+from core.retarget import maths as rt
 from core.errors import VidmocapError
-from core.skeleton import JOINT_INDEX as J
-from core.synthetic import walk_motion
+from core.body import JOINT_INDEX as J
+from core.sample import walk_motion
 
 FPS = 30.0
 ANKLES = [J["ankle_l"], J["ankle_r"]]
@@ -16,7 +16,7 @@ ANKLES = [J["ankle_l"], J["ankle_r"]]
 def _planted_walk(rng=None, *, slide_m=0.0, noise_m=0.0):
     """A walk whose stance feet are truly planted, then made to slide: (joints, stance).
 
-    core.synthetic's walk keeps the stance ankle on the floor but lets it slide; here each
+    core.sample's walk keeps the stance ankle on the floor but lets it slide; here each
     stance (the frames its ankle is within 1 mm of the floor) is held at its mid-stance point
     by two-bone IK (the knees follow, the hips do not move), then the ankle is pushed along the
     walking line by a ramp of ``slide_m`` over the stance plus seeded noise, the knee
@@ -103,7 +103,7 @@ def test_floor_penetration_removed():
 def test_retarget_with_and_without_foot_contact():
     """The switch: with a leg cleaner the retargeted rig's planted feet hold still too."""
     from test_retarget import mixamo_like_rig
-    from core.bone_mapping import auto_map
+    from core.retarget.bone_mapping import auto_map
     rig = mixamo_like_rig(np.random.default_rng(3), scale=1.1, arm_drop_deg=40.0)
     mapping = auto_map(rig.names)
     joints = _walk()
@@ -145,7 +145,7 @@ def _solve_like_walk(rng, *, noise_m=0.03, drift_m=0.10):
 
 
 def test_solve_like_noise_stances_found_and_pinned(rng):
-    """3 cm per axis and frame on the ankles and a 10 cm drift, as core.reconstruct.solve
+    """3 cm per axis and frame on the ankles and a 10 cm drift, as core.skeleton.reconstruct.solve
     gives on the walk clip, where the absolute thresholds find almost no stance: the relative
     test (the planted foot is the slower by far) finds >= 85 % of the stance frames (91-97 %
     measured over seeds 0-7), >= 80 % of its contact frames have the clean ankle within 1 cm

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.formats import (Markers, Skeleton3D, Tracks, check_inside, read_keyframes, read_markers,
+from core.io.formats import (Markers, Skeleton3D, Tracks, check_inside, read_keyframes, read_markers,
                           read_skeleton, read_tracks, write_markers, write_skeleton, write_tracks)
-from core.skeleton import JOINTS
+from core.body import JOINTS
 
 
 def _marker_dict(rng, size=(640, 360)):

@@ -1,4 +1,4 @@
-"""The fused tracker (core.fusion): each step alone on known answers, then the whole run on the
+"""The fused tracker (core.tracks.fusion): each step alone on known answers, then the whole run on the
 project's synthetic renders (those need the landmark model: fetched once, skipped where it cannot
 be): tracking, no collapse through blank frames, keyframes, a nearer larger second person;
 bad input (a missing model), the fallback where OpenCV cannot read it, the tracks.json fields."""
@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.formats import Markers, Tracks, read_markers, read_tracks, write_tracks
-from core.fusion import sides, steps
-from core.fusion.definitions import JointDefinitions, landmark_frames
-from core.kalman import ConstantAccelerationKalman
-from core.landmarks import LIMB_LANDMARK, MIRROR, ModelUnreadable
-from core.landmarks import model as model_file
-from core.skeleton import JOINT_INDEX, JOINTS
-from core.video import open_video
+from core.io.formats import Markers, Tracks, read_markers, read_tracks, write_tracks
+from core.tracks.fusion import sides, steps
+from core.tracks.fusion.definitions import JointDefinitions, landmark_frames
+from core.tracks.kalman import ConstantAccelerationKalman
+from core.tracks.landmarks import LIMB_LANDMARK, MIRROR, ModelUnreadable
+from core.tracks.landmarks import model as model_file
+from core.body import JOINT_INDEX, JOINTS
+from core.io.video import open_video
 
 J = JOINT_INDEX
 
@@ -35,7 +35,7 @@ def _landmarks(rng):
              "right_knee": (178, 300), "left_ankle": (224, 370), "right_ankle": (176, 370),
              "left_ear": (212, 80), "right_ear": (188, 80), "left_eye": (208, 75),
              "right_eye": (192, 75)}
-    from core.landmarks import LANDMARK_NAMES
+    from core.tracks.landmarks import LANDMARK_NAMES
     for name, p in place.items():
         lm[LANDMARK_NAMES.index(name)] = p
     return lm
@@ -220,14 +220,14 @@ def no_model(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def tiny_case(tmp_path_factory):
-    from core.synthetic import render_case
+    from core.sample import render_case
     return render_case(tmp_path_factory.mktemp("tiny"), n_frames=4, image_size=(320, 180), seed=5)
 
 
 def test_a_missing_model_is_bad_input_naming_the_fetch_command(no_model, tiny_case, capsys,
                                                                tmp_path):
-    from core.cli import main
-    from core.tracker import make_run
+    from core.cli.main import main
+    from core.tracks.tracker import make_run
     source = open_video(tiny_case.clip_path)
     markers = read_markers(tiny_case.markers_path)
     with pytest.raises(VidmocapError, match="python -m core model fetch"):
@@ -245,7 +245,7 @@ def test_a_missing_model_is_bad_input_naming_the_fetch_command(no_model, tiny_ca
 
 
 def test_an_unknown_detector_is_refused(tiny_case):
-    from core.tracker import make_run
+    from core.tracks.tracker import make_run
     with pytest.raises(VidmocapError, match="detector"):
         make_run(open_video(tiny_case.clip_path), read_markers(tiny_case.markers_path),
                  detector="maybe")
@@ -253,7 +253,7 @@ def test_an_unknown_detector_is_refused(tiny_case):
 
 def test_an_opencv_that_cannot_read_the_model_says_so_and_tracks_without_it(monkeypatch,
                                                                             tiny_case):
-    from core import tracker
+    from core.tracks import tracker
 
     def unreadable():
         raise ModelUnreadable("this OpenCV (4.10.0) cannot read the TFLite landmark model "
@@ -271,8 +271,8 @@ def test_an_opencv_that_cannot_read_the_model_says_so_and_tracks_without_it(monk
 
 
 def test_an_opencv_without_tflite_needs_no_model_file(no_model, monkeypatch, tiny_case):
-    from core import tracker
-    from core.landmarks import blazepose
+    from core.tracks import tracker
+    from core.tracks.landmarks import blazepose
     monkeypatch.setattr(blazepose, "_TFLITE_PROBE", "built without FlatBuffers")
     said = []
     run = tracker.make_run(open_video(tiny_case.clip_path), read_markers(tiny_case.markers_path),
@@ -302,7 +302,7 @@ def test_the_extension_build_stages_the_model_and_its_licence(tmp_path, monkeypa
 
 @pytest.fixture(scope="module")
 def walk_case(tmp_path_factory):
-    from core.synthetic import render_case
+    from core.sample import render_case
     return render_case(tmp_path_factory.mktemp("walk"), motion="walk", n_frames=10,
                        image_size=(480, 270), seed=11)
 
@@ -332,7 +332,7 @@ class Blanked:
 
 
 def _run(source, markers, model, keyframes=None):
-    from core.fusion import FusedRun
+    from core.tracks.fusion import FusedRun
     run = FusedRun(source, markers, model=model, keyframes=keyframes)
     for _ in run.steps():
         pass
@@ -403,7 +403,7 @@ def test_keyframes_override_and_relearn_the_definitions(landmark_model, walk_cas
 
 
 def test_follows_the_marked_person_past_a_nearer_larger_one(landmark_model, tmp_path):
-    from core.synthetic import render_case
+    from core.sample import render_case
     case = render_case(tmp_path / "two", motion="walk", n_frames=10, image_size=(480, 270),
                        seed=4, companion=True)
     _run_obj, tracks = _run(open_video(case.clip_path), read_markers(case.markers_path),

@@ -23,9 +23,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from core import bone_mapping, cli, formats
+from core.cli import main as cli
+from core.io import formats
+from core.retarget import bone_mapping
 from core.errors import VidmocapError
-from core.skeleton import JOINTS
+from core.body import JOINTS
 
 FUZZ = settings(max_examples=1000, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from core.kalman import ConstantAccelerationKalman, transition_matrices
+from core.tracks.kalman import ConstantAccelerationKalman, transition_matrices
 
 
 def test_matrices_of_equations_1_and_2():

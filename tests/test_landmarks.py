@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.landmarks import Crop, LandmarkModel, LANDMARK_NAMES, crop_from_alignment, crop_from_points
-from core.landmarks import model as model_file
-from core.landmarks.blazepose import INPUT_SIZE
-from core.skeleton import JOINTS
+from core.tracks.landmarks import Crop, LandmarkModel, LANDMARK_NAMES, crop_from_alignment, crop_from_points
+from core.tracks.landmarks import model as model_file
+from core.tracks.landmarks.blazepose import INPUT_SIZE
+from core.body import JOINTS
 
 PAIRS = {"shoulder_l": "left_shoulder", "shoulder_r": "right_shoulder", "elbow_l": "left_elbow",
          "elbow_r": "right_elbow", "wrist_l": "left_wrist", "wrist_r": "right_wrist",
@@ -114,7 +114,7 @@ def test_fetched_model_is_the_published_file(landmark_model):
 
 @pytest.fixture(scope="module")
 def sample_frame(tmp_path_factory):
-    from core.synthetic import render_case
+    from core.sample import render_case
     folder = tmp_path_factory.mktemp("sample")
     render_case(str(folder), motion="walk", n_frames=2, image_size=(640, 360), seed=3)
     markers = json.loads((folder / "markers.json").read_text())
@@ -160,7 +160,7 @@ def test_a_turned_image_gives_the_same_landmarks_through_a_turned_crop(landmark_
 
 
 def test_joints_from_landmarks_known_answer():
-    from core.landmarks import LIMB_LANDMARK, MIRROR, joints_from_landmarks
+    from core.tracks.landmarks import LIMB_LANDMARK, MIRROR, joints_from_landmarks
     pts = np.zeros((39, 2))
     for name, k in LIMB_LANDMARK.items():
         pts[k] = [JOINTS.index(name), 10.0 * JOINTS.index(name)]

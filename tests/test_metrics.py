@@ -1,4 +1,4 @@
-"""Known-answer tests of core.metrics, and its agreement with the reference ../shared/bench/score.py."""
+"""Known-answer tests of core.sample.metrics, and its agreement with the reference ../shared/bench/score.py."""
 
 import json
 import pathlib
@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from core.metrics import bone_spread_mm, normalised_errors, procrustes_align, score_2d, score_3d, torso_px
-from core.skeleton import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT
+from core.sample.metrics import bone_spread_mm, normalised_errors, procrustes_align, score_2d, score_3d, torso_px
+from core.body import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT
 
 SCORE_PY = pathlib.Path(__file__).resolve().parents[2] / "shared" / "bench" / "score.py"
 ALL = list(range(len(JOINTS)))
@@ -145,7 +145,7 @@ def write_case(folder, true_xy, visible, true_xyz):
 def test_agrees_with_score_py_on_constructed_case(tmp_path, rng):
     from benchmarks.cases import load_case, prediction_xy, tracks_from_ground_truth
     from benchmarks.run import check_agreement
-    from core.formats import Skeleton3D, Tracks, read_tracks, write_skeleton, write_tracks
+    from core.io.formats import Skeleton3D, Tracks, read_tracks, write_skeleton, write_tracks
 
     frames = 12
     true_xy = standing_track(frames)

@@ -1,4 +1,4 @@
-"""The landmark model's 3D as the solve's depth-order cue (core.model_depth), and tracks.json's
+"""The landmark model's 3D as the solve's depth-order cue (core.skeleton.model_depth), and tracks.json's
 optional model fields: known answers on seeded synthetic clips."""
 
 import json
@@ -6,13 +6,13 @@ import json
 import numpy as np
 import pytest
 
-from core import model_depth
-from core.camera import CameraSpec
-from core.formats import Tracks, read_tracks, write_tracks
-from core.metrics import score_3d
-from core.reconstruct import SolveOptions, solve
-from core.skeleton import JOINT_INDEX, JOINTS
-from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
+from core.skeleton import model_depth
+from core.skeleton.camera import CameraSpec
+from core.io.formats import Tracks, read_tracks, write_tracks
+from core.sample.metrics import score_3d
+from core.skeleton.reconstruct import SolveOptions, solve
+from core.body import JOINT_INDEX, JOINTS
+from core.sample import look_at_camera, project, walk_motion, world_to_camera
 
 FOCAL = 900.0
 SIZE = (960, 540)

@@ -4,10 +4,10 @@ import cv2
 import numpy as np
 import pytest
 
-from core.morph_block import (BlockModel, BlockShape, block_difference, block_grids,
+from core.tracks.morph_block import (BlockModel, BlockShape, block_difference, block_grids,
                               region_weights, sample_block, search_free_block, similarity)
-from core.search_path import ring_offsets, ring_search, rings_up_to
-from core.sibling_search import search_anchored_block
+from core.tracks.search_path import ring_offsets, ring_search, rings_up_to
+from core.tracks.sibling_search import search_anchored_block
 
 
 def textured_image(rng, size=(200, 240)):

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.overlay import (FALLBACK_FOURCC, H264_FOURCC, LEFT_BGR, RIGHT_BGR, confidence_colour,
+from core.io.overlay import (FALLBACK_FOURCC, H264_FOURCC, LEFT_BGR, RIGHT_BGR, confidence_colour,
                           contact_sheet_frames, draw_skeleton, fourcc_text, subject_box,
                           write_contact_sheet, write_overlay_video)
-from core.skeleton import JOINT_INDEX
-from core.synthetic import render_case
-from core.video import open_video
+from core.body import JOINT_INDEX
+from core.sample import render_case
+from core.io.video import open_video
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_overlay_video_has_every_tracked_frame(case, tmp_path):
 
 
 def _opencv_writes_h264(tmp_path, size):
-    """Whether this OpenCV can write H.264 at all, tried here without core.overlay."""
+    """Whether this OpenCV can write H.264 at all, tried here without core.io.overlay."""
     path = str(tmp_path / "h264-probe.mp4")
     writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"avc1"), 30.0, size)
     opened = writer.isOpened()

@@ -13,10 +13,10 @@ bpy = pytest.importorskip("bpy")
 
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 
-from core.formats import Skeleton3D  # noqa: E402
-from core.preview_sheet import BACKGROUND_BGR, read_image, tile_origin  # noqa: E402
-from core.synthetic import render_case  # noqa: E402
-from core.video import open_video  # noqa: E402
+from core.io.formats import Skeleton3D  # noqa: E402
+from core.io.preview_sheet import BACKGROUND_BGR, read_image, tile_origin  # noqa: E402
+from core.sample import render_case  # noqa: E402
+from core.io.video import open_video  # noqa: E402
 from vidmocap_addon import armature, pipeline  # noqa: E402
 from vidmocap_addon.preview_render import (BODY_RGBA, TEMPORARY_BODY, TEMPORARY_FLOOR,  # noqa: E402
                                            render_preview)

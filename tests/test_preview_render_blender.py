@@ -10,8 +10,8 @@ import subprocess
 
 import numpy as np
 
-from core.preview_sheet import read_image, tile_origin
-from core.synthetic import render_case
+from core.io.preview_sheet import read_image, tile_origin
+from core.sample import render_case
 
 from blender_chroot import MARKS, REPO, TOOL
 
@@ -24,8 +24,8 @@ import bpy
 import numpy as np
 repo, folder, out = sys.argv[sys.argv.index("--") + 1:]
 sys.path.insert(0, repo)
-from core.formats import Skeleton3D
-from core.skeleton import JOINTS
+from core.io.formats import Skeleton3D
+from core.body import JOINTS
 from vidmocap_addon import armature, pipeline
 from vidmocap_addon.preview_render import render_preview
 gt = json.load(open(folder + "/gt.json"))

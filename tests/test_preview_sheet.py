@@ -1,10 +1,10 @@
-"""Known-answer tests of the side-by-side preview sheet (core.preview_sheet, no Blender)."""
+"""Known-answer tests of the side-by-side preview sheet (core.io.preview_sheet, no Blender)."""
 
 import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.preview_sheet import (BACKGROUND_BGR, GAP_PX, compose_side_by_side, fitted_box,
+from core.io.preview_sheet import (BACKGROUND_BGR, GAP_PX, compose_side_by_side, fitted_box,
                                 read_image, tile_origin)
 
 

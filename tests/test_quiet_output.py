@@ -10,7 +10,7 @@ import sys
 import pytest
 
 bpy = pytest.importorskip("bpy")
-synthetic = pytest.importorskip("core.synthetic", reason="core.synthetic missing")
+synthetic = pytest.importorskip("core.sample", reason="core.sample missing")
 
 from vidmocap_addon.quiet import held_output  # noqa: E402
 

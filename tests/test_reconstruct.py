@@ -1,15 +1,15 @@
-"""core.reconstruct.solve on synthetic walks seen by a known camera (core.synthetic)."""
+"""core.skeleton.reconstruct.solve on synthetic walks seen by a known camera (core.sample)."""
 
 import numpy as np
 import pytest
 
-from core.camera import CameraSpec
+from core.skeleton.camera import CameraSpec
 from core.errors import VidmocapError
-from core.formats import Tracks
-from core.metrics import score_3d
-from core.reconstruct import SolveOptions, smooth_tracks, solve
-from core.skeleton import BONES, JOINT_INDEX
-from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
+from core.io.formats import Tracks
+from core.sample.metrics import score_3d
+from core.skeleton.reconstruct import SolveOptions, smooth_tracks, solve
+from core.body import BONES, JOINT_INDEX
+from core.sample import look_at_camera, project, walk_motion, world_to_camera
 
 FOCAL = 900.0
 SIZE = (960, 540)
@@ -169,7 +169,7 @@ def test_smoothing_lets_a_lost_joint_go():
 @pytest.mark.parametrize("height_m, ok", [(0.5, True), (2.5, True), (0.49, False), (2.51, False),
                                           (float("nan"), False)])
 def test_height_limits_are_the_skeleton_models(height_m, ok):
-    from core.skeleton import HEIGHT_RANGE_M
+    from core.body import HEIGHT_RANGE_M
     assert HEIGHT_RANGE_M == (0.5, 2.5)
     tracks, _truth = _walk_clip(frames=6)
     options = SolveOptions(refine=False)

@@ -1,15 +1,15 @@
-"""core.refine.ClipProblem: the refinement's residuals and their analytic Jacobian."""
+"""core.skeleton.refine.ClipProblem: the refinement's residuals and their analytic Jacobian."""
 
 import numpy as np
 import pytest
 
-from core.camera import CameraSpec
-from core.formats import Tracks
-from core.metrics import score_3d
-from core.reconstruct import SolveOptions, solve
-from core.refine import SIGMA_ACCEL_M_PER_S2, ClipProblem, knee_hinge_sine
-from core.skeleton import BONES, JOINT_INDEX, JOINTS
-from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
+from core.skeleton.camera import CameraSpec
+from core.io.formats import Tracks
+from core.sample.metrics import score_3d
+from core.skeleton.reconstruct import SolveOptions, solve
+from core.skeleton.refine import SIGMA_ACCEL_M_PER_S2, ClipProblem, knee_hinge_sine
+from core.body import BONES, JOINT_INDEX, JOINTS
+from core.sample import look_at_camera, project, walk_motion, world_to_camera
 
 FOCAL = 900.0
 CENTRE = (479.5, 269.5)

@@ -1,14 +1,14 @@
-"""Known answers for core.retarget: rotations relative to rest poses, scaling, root motion."""
+"""Known answers for core.retarget.maths: rotations relative to rest poses, scaling, root motion."""
 
 import math
 
 import numpy as np
 import pytest
 
-from core import retarget as rt
+from core.retarget import maths as rt
 from core.errors import VidmocapError
-from core.skeleton import JOINT_INDEX as J
-from core.synthetic import walk_motion, wave_motion
+from core.body import JOINT_INDEX as J
+from core.sample import walk_motion, wave_motion
 
 HEIGHT = 1.75
 
@@ -80,7 +80,7 @@ def test_joint_deltas_identity_at_rest_and_follow_bones():
         assert np.allclose(d, np.eye(3), atol=1e-12), slot
     joints = walk_motion(40, fps=30.0, height_m=HEIGHT)
     deltas = rt.joint_deltas(joints, rest)
-    from core.skeleton import BONES
+    from core.body import BONES
     for name, head, tail in BONES:
         want = rt.normalize(joints[:, J[tail]] - joints[:, J[head]])
         got = rt.normalize(deltas[name] @ (rest[J[tail]] - rest[J[head]]))
@@ -88,7 +88,7 @@ def test_joint_deltas_identity_at_rest_and_follow_bones():
 
 
 def _auto(rig):
-    from core.bone_mapping import auto_map
+    from core.retarget.bone_mapping import auto_map
     return auto_map(rig.names)
 
 

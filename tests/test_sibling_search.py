@@ -1,11 +1,11 @@
-"""Lock-step anchored searches (core.sibling_search) against the searches one by one."""
+"""Lock-step anchored searches (core.tracks.sibling_search) against the searches one by one."""
 
 import cv2
 import numpy as np
 import pytest
 
-from core.morph_block import BlockModel, BlockShape, sample_block, sibling_difference
-from core.sibling_search import AnchoredSearch, search_anchored_block, search_anchored_blocks
+from core.tracks.morph_block import BlockModel, BlockShape, sample_block, sibling_difference
+from core.tracks.sibling_search import AnchoredSearch, search_anchored_block, search_anchored_blocks
 
 
 def four_channel_texture(rng, size=(220, 260)):

@@ -7,13 +7,13 @@ import cv2
 import numpy as np
 import pytest
 
-from core.formats import read_markers
-from core.metrics import score_2d
-from core.skeleton import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT, bone_lengths
-from core.synthetic import (look_at_camera, project, project_camera, render_case, render_frames,
+from core.io.formats import read_markers
+from core.sample.metrics import score_2d
+from core.body import BONES, JOINT_INDEX, JOINTS, REST_POSE_UNIT, bone_lengths
+from core.sample import (look_at_camera, project, project_camera, render_case, render_frames,
                             run_motion, walk_motion, wave_motion, world_to_camera)
-from core.synthetic_motion import ANKLE_HEIGHT_UNIT
-from core.video import open_video
+from core.sample.motion import ANKLE_HEIGHT_UNIT
+from core.io.video import open_video
 
 J = JOINT_INDEX
 

@@ -1,15 +1,15 @@
-"""core.torso_pose: the rigid torso's fit and its turn on a synthetic walk with a jumped point."""
+"""core.skeleton.torso_pose: the rigid torso's fit and its turn on a synthetic walk with a jumped point."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from core.bone_lengths import table_lengths
-from core.camera import project as project_points
-from core.key_triangle import KEY_INDEX, body_axes, choose_key_triangles
-from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
-from core.torso_pose import choose_torso_axes, fit_torso_poses, torso_model
+from core.skeleton.bone_lengths import table_lengths
+from core.skeleton.camera import project as project_points
+from core.skeleton.key_triangle import KEY_INDEX, body_axes, choose_key_triangles
+from core.body import JOINT_INDEX
+from core.sample import look_at_camera, project, walk_motion, world_to_camera
+from core.skeleton.torso_pose import choose_torso_axes, fit_torso_poses, torso_model
 
 FOCAL = 900.0
 SIZE = (960, 540)

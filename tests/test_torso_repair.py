@@ -1,15 +1,15 @@
-"""core.torso_repair on a synthetic walk (core.synthetic) with a lost shoulder."""
+"""core.skeleton.torso_repair on a synthetic walk (core.sample) with a lost shoulder."""
 
 import numpy as np
 import pytest
 
-from core.camera import CameraSpec
-from core.formats import Tracks
-from core.metrics import score_3d
-from core.reconstruct import SolveOptions, solve
-from core.skeleton import JOINT_INDEX
-from core.synthetic import look_at_camera, project, walk_motion, world_to_camera
-from core.torso_repair import fit_similarity, repair_torso, torso_outliers
+from core.skeleton.camera import CameraSpec
+from core.io.formats import Tracks
+from core.sample.metrics import score_3d
+from core.skeleton.reconstruct import SolveOptions, solve
+from core.body import JOINT_INDEX
+from core.sample import look_at_camera, project, walk_motion, world_to_camera
+from core.skeleton.torso_repair import fit_similarity, repair_torso, torso_outliers
 
 FOCAL = 900.0
 SIZE = (960, 540)

@@ -1,4 +1,4 @@
-"""Optical flow for the tracker (core/track_flow.py): known motions recovered, and a fast limb
+"""Optical flow for the tracker (core/tracks/flow.py): known motions recovered, and a fast limb
 swing that the block search alone loses tracked with the flow on."""
 
 import cv2
@@ -7,10 +7,10 @@ import pytest
 from test_tracker import REST, SIZE, render
 
 from core.errors import VidmocapError
-from core.formats import Markers
-from core.skeleton import JOINT_INDEX, JOINTS
-from core.track_flow import BodyFlow
-from core.tracker import TrackerOptions, track_clip
+from core.io.formats import Markers
+from core.body import JOINT_INDEX, JOINTS
+from core.tracks.flow import BodyFlow
+from core.tracks.tracker import TrackerOptions, track_clip
 
 
 def texture(rng, shape, cells):

@@ -1,14 +1,14 @@
-"""Both trackers' input checks (core.track_inputs.run_inputs) on a real three-image sequence."""
+"""Both trackers' input checks (core.tracks.inputs.run_inputs) on a real three-image sequence."""
 
 import cv2
 import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.formats import Markers
-from core.skeleton import JOINT_INDEX
-from core.track_inputs import run_inputs
-from core.video import open_video
+from core.io.formats import Markers
+from core.body import JOINT_INDEX
+from core.tracks.inputs import run_inputs
+from core.io.video import open_video
 
 
 @pytest.fixture

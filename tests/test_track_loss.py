@@ -1,4 +1,4 @@
-"""The loss detector (core/track_loss.py): its formula by hand, its settings checked, and on the
+"""The loss detector (core/tracks/loss.py): its formula by hand, its settings checked, and on the
 seeded synthetic figure of tests/test_tracker.py an arm that jumps away beyond the block
 search's reach is flagged (``TrackingRun.held``) on the frames it is lost and not before."""
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.skeleton import JOINT_INDEX
-from core.track_loss import LossDetector
-from core.tracker import TrackerOptions, TrackingRun
+from core.body import JOINT_INDEX
+from core.tracks.loss import LossDetector
+from core.tracks.tracker import TrackerOptions, TrackingRun
 
 from test_tracker import SyntheticSource, markers_for, pose, render
 

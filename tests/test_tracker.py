@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.formats import Markers
-from core.limb_fold import fold_hinge
-from core.skeleton import BONES, JOINT_INDEX, JOINTS
-from core.track_plan import PARTS
-from core.tracker import TrackerOptions, TrackingRun, interpolate_unreliable, track_clip
+from core.io.formats import Markers
+from core.tracks.limb_fold import fold_hinge
+from core.body import BONES, JOINT_INDEX, JOINTS
+from core.tracks.plan import PARTS
+from core.tracks.tracker import TrackerOptions, TrackingRun, interpolate_unreliable, track_clip
 
 SIZE = (320, 260)
 REST = {
@@ -216,7 +216,7 @@ def test_frame_range_and_marked_frame_must_agree(rng):
 
 
 def test_foreground_model_separates_body_from_background(rng):
-    from core.track_colour import ForegroundModel, body_mask
+    from core.tracks.colour import ForegroundModel, body_mask
     image = np.zeros((60, 80, 3), np.uint8)
     image[:] = (40, 160, 40)                      # green field
     image[20:40, 30:50] = (30, 30, 200)           # a red body

@@ -1,14 +1,14 @@
-"""core.trunk_rise, the rise limit of shoulders and hips along the trunk: by hand, in the
+"""core.tracks.trunk_rise, the rise limit of shoulders and hips along the trunk: by hand, in the
 tracker's prior, and its options."""
 
 import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.skeleton import JOINT_INDEX
-from core.track_geometry import trunk_frame
-from core.tracker import TrackerOptions, TrackingRun
-from core.trunk_rise import HELD, RiseLimit, along_trunk, rise_excess
+from core.body import JOINT_INDEX
+from core.tracks.geometry import trunk_frame
+from core.tracks.tracker import TrackerOptions, TrackingRun
+from core.tracks.trunk_rise import HELD, RiseLimit, along_trunk, rise_excess
 
 from test_tracker import SyntheticSource, markers_for
 

@@ -1,14 +1,14 @@
-"""core.upright_focal: the focal length from a walking figure as a vertical reference."""
+"""core.skeleton.upright_focal: the focal length from a walking figure as a vertical reference."""
 
 import numpy as np
 import pytest
 
-from core.formats import Tracks
-from core.reconstruct import solve
-from core.skeleton import JOINT_INDEX
-from core.synthetic import (look_at_camera, project, run_motion, walk_motion, wave_motion,
+from core.io.formats import Tracks
+from core.skeleton.reconstruct import solve
+from core.body import JOINT_INDEX
+from core.sample import (look_at_camera, project, run_motion, walk_motion, wave_motion,
                             world_to_camera)
-from core.upright_focal import predict_heads, up_direction, upright_focal
+from core.skeleton.upright_focal import predict_heads, up_direction, upright_focal
 
 SIZE = (960, 540)
 CENTRE = np.array([479.5, 269.5])

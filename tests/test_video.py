@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from core.errors import VidmocapError
-from core.video import open_video
+from core.io.video import open_video
 
 W, H = 96, 64
 

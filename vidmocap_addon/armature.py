@@ -4,10 +4,10 @@ Names for a clip whose name (without extension) is N: armature object and data `
 body mesh ``VidMocap_N_body``, camera ``VidMocap_N_camera``, Action ``N``. Building again updates
 these same datablocks (rest pose, keys, camera), so there is never a second armature or Action.
 
-Bones: the 15 of core.skeleton.BONES with the same names. ``spine`` (pelvis -> chest) is the root;
+Bones: the 15 of core.body.BONES with the same names. ``spine`` (pelvis -> chest) is the root;
 every bone's parent is the bone ending at its head joint, and ``hip_l`` / ``hip_r`` (which start at
 the pelvis) hang unconnected from ``spine``. Rest pose: the standing pose of
-core.skeleton.REST_POSE_UNIT (Z up, facing -Y, arms down) with the solved bone lengths; every bone's
+core.body.REST_POSE_UNIT (Z up, facing -Y, arms down) with the solved bone lengths; every bone's
 local Z axis points forward (-Y). Keys: ``spine`` location and every bone's rotation_quaternion,
 one key per frame, on the scene frames of the clip.
 """

@@ -77,8 +77,8 @@ def build_parser():
 
 def find_cases(folder):
     """[(name, clip path, markers path)] of the clips in ``folder`` with a markers file beside
-    (core.batch.find_clips: the same rule as ``python -m core batch``)."""
-    return core_module("batch").find_clips(folder)
+    (core.batch.tasks.find_clips: the same rule as ``python -m core batch``)."""
+    return core_module("batch.tasks").find_clips(folder)
 
 
 # option, its file in the folder form (D/NAME + this), the ending its file name must have

@@ -1,6 +1,6 @@
 """Markers on the clip's tracks <-> the core's Markers / Tracks.
 
-One tracking track per joint, named after the joint (``core.skeleton.JOINTS``), on the clip's camera
+One tracking track per joint, named after the joint (``core.body.JOINTS``), on the clip's camera
 tracking object. Coordinates: a Blender marker's ``co`` is normalised, origin at the bottom-left
 corner of the image, y up; the core works in pixels, x right, y down, with (0, 0) the centre of the
 top-left pixel:  x_px = co_x * W - 0.5,  y_px = (1 - co_y) * H - 0.5.
@@ -74,7 +74,7 @@ def joint_tracks(clip, *, required=True):
 def default_layout(size):
     """A stick figure for frame one: (16, 2) pixels, standing in the middle of a W x H image.
 
-    The rest pose of core.skeleton seen from the front (the person's left on the image's right),
+    The rest pose of core.body seen from the front (the person's left on the image's right),
     arms opened 25 degrees from the body and legs 6 degrees so that no two markers overlap,
     70 % of the image height tall.
     """
@@ -210,7 +210,7 @@ def read_tracks(clip, *, fps=None):
     Confidence per joint-frame: 1 for keyed markers, the tracker's for tracked ones, 0 for
     disabled markers with no recorded confidence, 1 for other markers (e.g. Blender's own tracker).
     """
-    formats = core_module("formats")
+    formats = core_module("io.formats")
     sk = skeleton_model()
     size = clip_size(clip)
     first = start_frame(clip)

@@ -29,8 +29,8 @@ def vidmocap_error():
 
 
 def skeleton_model():
-    """``core.skeleton`` (JOINTS, BONES, REST_POSE_UNIT, ...)."""
-    return importlib.import_module(f"{CORE_PACKAGE}.skeleton")
+    """``core.body`` (JOINTS, BONES, REST_POSE_UNIT, ...)."""
+    return importlib.import_module(f"{CORE_PACKAGE}.body")
 
 
 def report_failure(operator, err):

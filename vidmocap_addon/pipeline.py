@@ -16,7 +16,7 @@ SHEET_FRAMES = 4  # clip frames on the --sheet preview
 
 def camera_spec(clip):
     """core CameraSpec from the clip's camera; no focal length when the clip asks to estimate it."""
-    camera = core_module("camera")
+    camera = core_module("skeleton.camera")
     cam = clip.tracking.camera
     w, h = clip_data.clip_size(clip)
     # Blender's principal point in pixels has its origin at the bottom-left corner of the image
@@ -72,7 +72,7 @@ class SkeletonBuild:
     def solve(self, *, progress=None):
         """Reconstruct (and with Foot Contact on, clean the feet) on this thread; sets
         ``skeleton``. ``progress``: callable(done, total, message) besides ``self.progress``."""
-        reconstruct = core_module("reconstruct")
+        reconstruct = core_module("skeleton.reconstruct")
 
         def report(done, total, message=""):
             self._report(done, total, message)
@@ -143,14 +143,14 @@ def solve_clip(clip, *, progress=None):
 
 
 def clean_feet(skeleton, fps):
-    """The skeleton with its planted feet pinned (core.foot_contact.clean_foot_contact on the
+    """The skeleton with its planted feet pinned (core.retarget.foot_contact.clean_foot_contact on the
     world joints: no sliding, no sinking while a foot stands; only knees and ankles move).
 
     Returns a new Skeleton3D (camera-space xyz, as the solve's) whose extra also holds
     "foot_contact": {"contact": (F, 2) bool lists, left then right, "floor_z": planted ankle
     height, m}.
     """
-    fc = core_module("foot_contact")
+    fc = core_module("retarget.foot_contact")
     result = fc.clean_foot_contact(armature.world_joints(skeleton), fps)
     world = skeleton.extra["world"]
     r = np.asarray(world["R_cam_to_world"], dtype=np.float64).reshape(3, 3)
@@ -174,7 +174,7 @@ def build_skeleton(context, clip, *, progress=None):
 def load_clip(path, name):
     """A MovieClip for a movie file or an image folder (its first image), named ``name``."""
     if os.path.isdir(path):
-        video = core_module("video")
+        video = core_module("io.video")
         images = sorted((f for f in os.listdir(path) if f.lower().endswith(video.IMAGE_EXTENSIONS)),
                         key=video._natural_key)
         if not images:
@@ -248,20 +248,20 @@ def convert(context, clip_path, markers_path, out_blend, *, name=None, bvh_path=
     foot_contact: pin planted feet (the VidMocap skeleton's, and the rig's when retargeting);
     rig: (FILE.blend, ARMATURE) to append and retarget onto (retarget.retarget_scene;
     in_place drops its root's horizontal travel); bvh_path / fbx_path: the retargeted rig when
-    ``rig`` is given, else the VidMocap skeleton (BVH of the skeleton: core.bvh, Y up; of a rig:
+    ``rig`` is given, else the VidMocap skeleton (BVH of the skeleton: core.retarget.bvh, Y up; of a rig:
     export.export_bvh, the rig's own space).
 
     Returns a summary dict: {"frames": n, "focal_px": f, "disabled": k, "planted": planted
     joint-frames of the feet (0 with foot_contact off), "target": rig object name or None,
-    "skeleton": the keyed core.formats.Skeleton3D}.
+    "skeleton": the keyed core.io.formats.Skeleton3D}.
     Raises VidmocapError for bad input. Every file is written under a temporary name and renamed
     into place only once all of them are written: a failure leaves none behind.
     """
-    bvh = core_module("bvh") if bvh_path else None  # fail before any work, not after the .blend
+    bvh = core_module("retarget.bvh") if bvh_path else None  # fail before any work, not after the .blend
     for path, suffix in ((bvh_path, ".bvh"), (fbx_path, ".fbx"), (sheet_path, ".png")):
         if path:
             _check_export_path(path, suffix)
-    tracks = core_module("formats").read_tracks(tracks_path) if tracks_path else None
+    tracks = core_module("io.formats").read_tracks(tracks_path) if tracks_path else None
     name = name or os.path.splitext(os.path.basename(os.path.normpath(clip_path)))[0]
     clip, markers, keyframes = _load_inputs(clip_path, markers_path, keyframes_path, name)
     size = clip_data.clip_size(clip)
@@ -330,7 +330,7 @@ def _load_inputs(clip_path, markers_path, keyframes_path, name):
     """(MovieClip named ``name`` in an emptied file, core Markers, keyframes {frame: points})
     once each is read and they agree (the markers' image size is the clip's, every keyframe
     point inside it). Raises VidmocapError naming the file."""
-    formats = core_module("formats")
+    formats = core_module("io.formats")
     markers = formats.read_markers(markers_path)
     keyframes = formats.read_keyframes(keyframes_path) if keyframes_path else {}
     reset_file()

@@ -1,6 +1,6 @@
 """Joint positions -> bone rotations, vectorised over frames (numpy only; no bpy).
 
-The armature's bones follow core.skeleton.BONES; ``spine`` is the one root bone, and ``hip_l`` /
+The armature's bones follow core.body.BONES; ``spine`` is the one root bone, and ``hip_l`` /
 ``hip_r`` (which start at the pelvis, like the spine) are its unconnected children.
 
 For frame t, every bone b gets a world "delta" rotation D_b (rest orientation -> posed orientation):

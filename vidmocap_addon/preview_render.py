@@ -3,7 +3,7 @@
 ``render_preview`` places (or reuses) a camera ``<armature>_preview_camera`` that sees the subject
 from ``angle_deg`` around the vertical from the scene's camera (the solved one), renders a few
 frames with the Workbench engine (fast, works in ``blender -b`` and with the bpy module) and lays
-each clip frame beside its render on one PNG (core.preview_sheet). The preview camera stays in the
+each clip frame beside its render on one PNG (core.io.preview_sheet). The preview camera stays in the
 scene so the artist can render from it again; everything else is put back: the scene's camera,
 frame, render and colour settings, and the colours of the body meshes.
 
@@ -44,7 +44,7 @@ def render_preview(scene, armature_obj, clip_path, out_png, *, frames=8, angle_d
     """Render ``armature_obj`` from a second camera and write a side-by-side sheet to ``out_png``.
 
     scene: the context's bpy Scene (bpy.context.scene), holding the armature; clip_path: the clip's movie file or image folder
-    (core.video); frames: how many frames, spread evenly over the armature's keyed range (first
+    (core.io.video); frames: how many frames, spread evenly over the armature's keyed range (first
     and last included), or a sequence of scene frame numbers; angle_deg: the second camera's turn
     about the world Z axis through the pelvis path's centre, from the scene camera's position
     (from the front, world -Y, when the scene has no camera), counter-clockwise seen from above;
@@ -58,14 +58,14 @@ def render_preview(scene, armature_obj, clip_path, out_png, *, frames=8, angle_d
     error = vidmocap_error()
     if scene != bpy.context.scene:
         raise error(f"preview: scene {scene.name!r} is not the context's scene")
-    video = core_module("video").open_video(clip_path)
+    video = core_module("io.video").open_video(clip_path)
     chosen = _chosen_frames(scene, armature_obj, frames)
     offset = _clip_frame_offset(scene)
     pairs = [(f, f + offset) for f in chosen if 1 <= f + offset <= video.frame_count]
     if not pairs:
         raise error(f"{clip_path}: none of the scene frames {chosen[0]}-{chosen[-1]} is one of "
                     f"the clip's frames 1-{video.frame_count}")
-    sheet = core_module("preview_sheet")
+    sheet = core_module("io.preview_sheet")
     saved = _SavedSettings(scene)
     body_objects = _bodies(scene, armature_obj)
     temporary_body = not body_objects
@@ -120,7 +120,7 @@ def _chosen_frames(scene, armature_obj, frames):
         start, end = (int(round(v)) for v in anim.action.frame_range)
     else:
         start, end = scene.frame_start, scene.frame_end
-    overlay = core_module("overlay")
+    overlay = core_module("io.overlay")
     return [int(f) for f in overlay.contact_sheet_frames(np.arange(start, end + 1), frames)]
 
 
@@ -143,7 +143,7 @@ def _bodies(scene, armature_obj):
 
 
 def _root_bone(armature_obj):
-    """The bone whose head is the pelvis: ``spine`` (core.skeleton's root), else the first root."""
+    """The bone whose head is the pelvis: ``spine`` (core.body's root), else the first root."""
     bones = armature_obj.pose.bones
     if "spine" in bones:
         return bones["spine"]

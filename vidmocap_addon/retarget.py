@@ -2,8 +2,8 @@
 
 The source is read as world joint positions (heads and tails of its 15 bones, frame by frame),
 so whatever drives it (its keys, an NLA mix, hand edits) is what gets transferred. The maths is in
-core.retarget (rotations relative to each bone's rest, height scaling, root motion) and
-core.foot_contact (planted feet on the target's own legs).
+core.retarget.maths (rotations relative to each bone's rest, height scaling, root motion) and
+core.retarget.foot_contact (planted feet on the target's own legs).
 
 The target gets one Action, ``<source>_on_<target>``: its mapped bones are switched to quaternion
 rotation and keyed on every frame (rotation; location on the bone that carries the root motion).
@@ -44,8 +44,8 @@ def _parents_first(bones):
 
 
 def rig_from_object(obj):
-    """The core.retarget.Rig of an armature object (rest matrices, parents, lengths, world)."""
-    rt = core_module("retarget")
+    """The core.retarget.maths.Rig of an armature object (rest matrices, parents, lengths, world)."""
+    rt = core_module("retarget.maths")
     bones = _parents_first(obj.data.bones)
     names = tuple(b.name for b in bones)
     parents = np.array([-1 if b.parent is None else names.index(b.parent.name) for b in bones])
@@ -127,7 +127,7 @@ def _constrained_upstream(obj, bone_names):
 
 def _rigify_switch_to_fk(obj):
     """Generated Rigify rigs: put the limbs in FK, so their FK controls move them."""
-    bm = core_module("bone_mapping")
+    bm = core_module("retarget.bone_mapping")
     for bone, prop in bm.RIGIFY_FK_SWITCHES.items():
         pose_bone = obj.pose.bones.get(bone)
         if pose_bone is not None and prop in pose_bone.keys():
@@ -195,8 +195,8 @@ def _legs_from_posed(rig, mapping, posed):
 
 
 def _retarget_evaluated(view_layer, obj, rig, mapping, joints, rest, *, in_place, cleaner):
-    """core.retarget.retarget for a constrained rig: (bases {bone index: (F, 4, 4)}, root)."""
-    rt = core_module("retarget")
+    """core.retarget.maths.retarget for a constrained rig: (bases {bone index: (F, 4, 4)}, root)."""
+    rt = core_module("retarget.maths")
     plain = rt.retarget(joints, rest, rig, mapping, in_place=in_place)
     # body order, level by level: a Rigify control's parents follow the controls above it
     # through constraints, not through its bone parents
@@ -232,7 +232,7 @@ def _retarget_evaluated(view_layer, obj, rig, mapping, joints, rest, *, in_place
 
 def resolve_mapping(target_obj, mapping=None):
     """The mapping to use: ``mapping`` checked against the target, else the automatic one."""
-    bm = core_module("bone_mapping")
+    bm = core_module("retarget.bone_mapping")
     names = [b.name for b in target_obj.data.bones]
     mapping = bm.auto_map(names) if mapping is None else dict(mapping)
     full = {slot: mapping.get(slot, "") for slot in bm.SLOTS}
@@ -244,13 +244,13 @@ def retarget_scene(scene, source_obj, target_obj, *, mapping=None, in_place=Fals
                    foot_contact=True, view_layer=None):
     """Bake the source armature's motion onto ``target_obj``; returns the Action.
 
-    mapping: {slot: target bone} (core.bone_mapping.SLOTS), None for the automatic one;
+    mapping: {slot: target bone} (core.retarget.bone_mapping.SLOTS), None for the automatic one;
     in_place: drop the horizontal root travel; foot_contact: pin the target's planted feet.
     Raises VidmocapError (one line) for a bad source, target or mapping.
     """
-    rt = core_module("retarget")
-    fc = core_module("foot_contact")
-    bm = core_module("bone_mapping")
+    rt = core_module("retarget.maths")
+    fc = core_module("retarget.foot_contact")
+    bm = core_module("retarget.bone_mapping")
     _check_source(source_obj)
     if target_obj is None or target_obj.type != 'ARMATURE':
         raise vidmocap_error()("retarget: the target must be an armature")

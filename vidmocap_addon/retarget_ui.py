@@ -36,7 +36,7 @@ def mapping_of(settings):
 
 def fill_mapping(settings, mapping):
     settings.mapping.clear()
-    for slot in core_module("bone_mapping").SLOTS:
+    for slot in core_module("retarget.bone_mapping").SLOTS:
         item = settings.mapping.add()
         item.slot = slot
         item.bone = mapping.get(slot, "")
@@ -44,7 +44,7 @@ def fill_mapping(settings, mapping):
 
 def _target_changed(self, _context):
     if self.target is not None and self.target.type == 'ARMATURE':
-        bm = core_module("bone_mapping")
+        bm = core_module("retarget.bone_mapping")
         fill_mapping(self, bm.auto_map(b.name for b in self.target.data.bones))
     else:
         self.mapping.clear()
@@ -123,7 +123,7 @@ class VIDMOCAP_OT_retarget_preset_save(bpy.types.Operator, ExportHelper):
 
     def execute(self, context):
         try:
-            core_module("bone_mapping").save_preset(self.filepath, mapping_of(_settings(context)))
+            core_module("retarget.bone_mapping").save_preset(self.filepath, mapping_of(_settings(context)))
         except Exception as err:  # noqa: BLE001 - reported in the status bar
             report_failure(self, err)
             return {'CANCELLED'}
@@ -141,7 +141,7 @@ class VIDMOCAP_OT_retarget_preset_load(bpy.types.Operator, ImportHelper):
 
     def execute(self, context):
         try:
-            mapping = core_module("bone_mapping").load_preset(self.filepath)
+            mapping = core_module("retarget.bone_mapping").load_preset(self.filepath)
         except Exception as err:  # noqa: BLE001 - reported in the status bar
             report_failure(self, err)
             return {'CANCELLED'}

@@ -46,9 +46,9 @@ class ClipTracking:
     """
 
     def __init__(self, clip, *, options=None):
-        tracker = core_module("tracker")
-        video = core_module("video")
-        formats = core_module("formats")
+        tracker = core_module("tracks.tracker")
+        video = core_module("io.video")
+        formats = core_module("io.formats")
         self.clip = clip
         size = clip_data.clip_size(clip)
         if clip.frame_duration < 1 or size[0] <= 0 or size[1] <= 0:

@@ -1,0 +1,147 @@
+"""The focal length from the clip itself, when the user does not know it.
+
+Two cues, in order: the figure walking upright as a vertical reference (core.skeleton.upright_focal),
+used when it is well conditioned (a tilted camera, a figure travelling over the floor), with
+"source": "estimated (upright figure)"; else the bone lengths' constancy below, "source":
+"estimated (bone lengths)"; else a 50 mm lens, "source": "fallback (50 mm)".
+
+Under a wrong focal length the reconstruction is stretched or squashed in depth, so bones that
+turn towards or away from the camera cannot keep one length while reprojecting onto their
+tracks. Each candidate focal length (a geometric grid over ``SolveOptions.focal_range_px``
+times the image's larger side) is scored by how far the refined bones stray from one length
+over the clip (the refinement's bone-length residuals, on a subsample of the clip; the issue's
+"focal length under which the bone lengths stay most constant"). On synthetic walks at 3-4 m
+the reprojection part of the refinement's cost pulls the minimum 10-40 % long; the bone part
+alone does not. The cost curve is a broad valley overlaid with jumps
+where a limb's near/far choice flips between neighbouring candidates, so its minimum is read
+from a parabola fitted by least squares to log cost over log focal on the whole grid (not from
+the best candidate and its two neighbours, which follows the jumps). When that parabola does
+not open upwards, or its vertex lies outside the range, the clip shows too little perspective
+to tell; then a 50 mm lens on a 36 mm sensor is assumed and the result says so
+("source": "fallback (50 mm)").
+
+Why it is weak: a tree of bones with known lengths fits any single frame exactly under any
+focal length (each joint is a ray-sphere intersection), and under weak perspective f and the
+distance trade off exactly; only the body's depth relief against its distance (perspective)
+and the refinement's priors tell f. See docs/reconstruction.md for the measured accuracy.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import VidmocapError
+from .upright_focal import upright_focal
+
+GRID_SIZE = 13
+MAX_FRAMES = 60
+FALLBACK_FOCAL_MM = 50.0
+FALLBACK_SENSOR_MM = 36.0
+# the refinement's residual evaluations per candidate (fewer than a solve's: 13 candidates)
+REFINE_EVALUATIONS = 30
+# The candidates are scored without the solve's in-plane choice, which trades bone length for
+# stability and flattens the bone-length cue, and with soft_l1 on every residual (measured on
+# the synthetic walks of docs/reconstruction.md, median |error| 14 %; with the in-plane choice
+# 25 %, with the solve's Cauchy loss on the reprojection 16 %), and with each joint's own
+# jitter (core.skeleton.bone_lengths.track_noise_px, not the solve's leg jitter cap: with it the first
+# of those walks came out 16 % long instead of within 15 %, tests/test_reconstruct.py).
+REFINE_LOSS = "soft_l1"
+
+
+def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, fps=30.0):
+    """How far the bones stray from constant lengths after the refinement under ``focal_px``:
+    the sum of squared bone-length residuals (core.skeleton.refine, in units of SIGMA_LENGTH_M); fps:
+    the frame rate of the frames xy (frames per second)."""
+    from .bone_lengths import clip_bone_lengths, table_lengths, track_noise_px
+    from .reconstruct import reconstruct_joints
+    from .refine import ClipProblem, refine_clip
+
+    # without the in-plane choice (docs/reconstruction.md, Method 7) and the torso pose (13
+    # candidates' worth of torso fits; the bench's focal estimates came out the same or better)
+    options = dataclasses.replace(options, in_plane_choice=False, torso_pose=False)
+    table = table_lengths(height_m)
+    lengths = clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m,
+                                options=options, noise_px=track_noise_px(xy), fps=fps)
+    xyz = reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, options=options,
+                             fps=fps)
+    xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
+                               height_m=height_m, free_lengths=True,
+                               max_evaluations=REFINE_EVALUATIONS, loss=REFINE_LOSS, fps=fps)
+    problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m, False)
+    residual = problem.residuals(xyz.ravel())
+    return float(np.sum(residual[problem.n_reproj:problem.n_reproj + problem.n_bone] ** 2))
+
+
+def _costs(candidates, xy, confidence, principal_point, height_m, options, fps, progress):
+    """focal_cost of each candidate (N,) px: (N,), inf where it does not reconstruct;
+    progress(done, N) before each candidate (and once all are done), or None."""
+    costs = []
+    for done, focal in enumerate(candidates):
+        if progress is not None:
+            progress(done, len(candidates))
+        try:
+            costs.append(focal_cost(xy, confidence, focal, principal_point,
+                                    height_m=height_m, options=options, fps=fps))
+        except VidmocapError:
+            costs.append(np.inf)
+    if progress is not None:
+        progress(len(candidates), len(candidates))
+    return np.array(costs)
+
+
+def curve_minimum(candidates, costs):
+    """(focal px, reliable) from candidate focal lengths (N,) px and their costs (N,).
+
+    log cost ~ a x^2 + b x + c with x = log focal, least squares over the finite costs; the
+    vertex x = -b / (2 a) is the estimate, reliable when a > 0 and it lies inside the range.
+    """
+    finite = np.isfinite(costs) & (costs > 0)
+    if finite.sum() < 3:
+        return float(candidates[int(np.argmin(costs))]), False
+    x = np.log(candidates[finite])
+    a, b, _c = np.polyfit(x, np.log(costs[finite]), 2)
+    if a <= 0:
+        return float(candidates[int(np.argmin(costs))]), False
+    vertex = -b / (2.0 * a)
+    return float(np.exp(vertex)), bool(x.min() < vertex < x.max())
+
+
+def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options, fps=30.0,
+                   frame_numbers=None, progress=None):
+    """(focal_px, info) from tracks xy (F, 16, 2) px at ``fps`` frames per second (frame_numbers
+    (F,): the frames' numbers, default 0..F-1). First the upright figure as a vertical reference
+    (core.skeleton.upright_focal), when it is well conditioned; else the bone-length cost's minimum;
+    else a 50 mm lens. info: {"focal_px", "source": "estimated (upright figure)", "estimated
+    (bone lengths)" or "fallback (50 mm)", "upright": core.skeleton.upright_focal's info (why it was
+    refused), "candidates": [[f, cost], ...] (the bone-length grid, when it was searched)}.
+    progress: callable(done, total) over the grid's candidates, or None; an exception it raises
+    stops the search and propagates."""
+    frame_numbers = np.arange(len(xy)) if frame_numbers is None else np.asarray(frame_numbers)
+    focal, upright = upright_focal(xy, confidence, frame_numbers / fps, principal_point,
+                                   image_size, height_m=height_m,
+                                   focal_range=options.focal_range_px)
+    if focal is not None:
+        return focal, {"focal_px": focal, "source": "estimated (upright figure)",
+                       "upright": upright}
+    step = max(1, int(np.ceil(len(xy) / MAX_FRAMES)))
+    sample_xy, sample_conf = xy[::step], confidence[::step]
+    if len(sample_xy) < 2:
+        sample_xy, sample_conf, step = xy, confidence, 1
+    low, high = options.focal_range_px
+    candidates = max(image_size) * np.geomspace(low, high, GRID_SIZE)
+    costs = _costs(candidates, sample_xy, sample_conf, principal_point, height_m, options,
+                   fps / step, progress)
+    if not np.isfinite(costs).any():
+        raise VidmocapError("cannot estimate the focal length: no candidate reconstructs the "
+                            "clip; give it with --focal-mm/--sensor-mm or --focal-px")
+    focal, reliable = curve_minimum(candidates, costs)
+    if not reliable:
+        # the cost does not rise on both sides: the clip does not tell the focal length (too
+        # little perspective); fall back on a 50 mm lens on a 36 mm sensor
+        focal = FALLBACK_FOCAL_MM / FALLBACK_SENSOR_MM * max(image_size)
+    info = {"focal_px": focal,
+            "source": "estimated (bone lengths)" if reliable else "fallback (50 mm)",
+            "upright": upright,
+            "candidates": [[round(float(f), 2), round(float(c), 3)]
+                           for f, c in zip(candidates, costs)]}
+    return focal, info

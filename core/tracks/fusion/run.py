@@ -1,0 +1,308 @@
+"""``FusedRun``: the fused tracker as a run that can be stepped (a Blender modal operator) or
+run through; the steps themselves are in ``steps``."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import VidmocapError
+from ...io.formats import Tracks
+from ..kalman import ConstantAccelerationKalman
+from ..morph_block import BlockModel, BlockShape, sample_block
+from ...body import JOINT_INDEX, JOINTS
+from ..geometry import interpolate_unreliable, pixels_per_height
+from ..image import working_image
+from ..inputs import run_inputs
+from ..plan import PARTS, anatomical_length
+from . import sides, steps
+from .definitions import JointDefinitions
+from .steps import ANCHOR, FUSE_STAGES, FrameState, torso_of
+
+# a frame's landmarks count (for re-learning, for the crop) above this pose presence
+PRESENT = 0.5
+# Kalman noise (equations 1-2) in torso lengths: acceleration q, measurement r
+KALMAN_Q = 0.01
+KALMAN_R = 0.03
+PRESMOOTH_SIGMA = 1.0
+ADAPT_RATE = 0.1
+SAMPLE_SPACING_PX = 2.5
+MAX_ROWS, MAX_COLS = 16, 8
+# low-confidence runs of at most MAX_GAP frames are interpolated (section 3.2)
+INTERPOLATE_BELOW = 0.25
+MAX_GAP = 6
+# a key's correction is spread linearly over the KEY_SPREAD frames before it
+KEY_SPREAD = 10
+
+
+@dataclass
+class PartModel:
+    """One part's block: its colour model, frame-one length and width (px), width ratio, whether
+    the width follows the length, the typical D of its reliable matches."""
+    model: BlockModel
+    length: float
+    width: float
+    width_ratio: float
+    follows_length: bool
+    typical_d: float = None
+
+
+class FusedRun:
+    """A fused tracking job (``core.tracks.fusion``); the protocol of ``core.tracks.tracker.TrackingRun``.
+
+    source: VideoSource; markers: Markers of frame ``first``; first, last: 1-based inclusive
+    range (default: the marked frame to the clip's end); keyframes: {frame: {joint: (x, y)}};
+    model: a ``core.tracks.landmarks.LandmarkModel``.
+    ``steps()`` yields (done, total) per frame; ``result()`` returns Tracks of the frames done.
+    """
+
+    def __init__(self, source, markers, *, model, first=None, last=None, keyframes=None):
+        self.source = source
+        self.model = model
+        self.first, self.last, self.keyframes, self.markers_xy = run_inputs(
+            source, markers, first=first, last=last, keyframes=keyframes)
+        self._limit = np.array(source.size, np.float64) - 0.5
+        self.frames, self.xy, self.confidence, self.keyed = [], [], [], []
+        self.presence, self.xyz = [], []
+        self.model_runs = 0
+        self.started = False
+
+    @property
+    def total(self):
+        return self.last - self.first + 1
+
+    # -- frame one ---------------------------------------------------------------------------
+
+    def _start(self, image):
+        xy = self.markers_xy
+        self.torso0 = torso_of(xy)
+        pph = pixels_per_height(xy)
+        work, offset = working_image(image, xy, None, PRESMOOTH_SIGMA)
+        self.longest = np.zeros(len(JOINTS))
+        self.parts = {}
+        for part in PARTS:
+            a, t = JOINT_INDEX[part.anchor], JOINT_INDEX[part.tip]
+            marked = max(float(np.hypot(*(xy[t] - xy[a]))), 1.0)
+            anatomical = pph * anatomical_length(part.anchor, part.tip)
+            self.longest[t] = max(marked, anatomical)
+            if part.anchor == "head_top":
+                continue  # head_top is the root: no block of its own, the neck hangs from it
+            length = max(marked, anatomical) if part.width_follows_length else anatomical
+            width = part.width_ratio * (marked if part.width_follows_length else anatomical)
+            rows = int(np.clip(round((1.0 + part.extension) * length / SAMPLE_SPACING_PX), 6,
+                               MAX_ROWS))
+            cols = int(np.clip(round(width / SAMPLE_SPACING_PX), 3, MAX_COLS))
+            shape = BlockShape(rows=rows, cols=cols, extension=part.extension,
+                               centre_weight=part.centre_weight, margin_weight=part.margin_weight)
+            theta = float(np.arctan2(*(xy[t] - xy[a])[::-1]))
+            template = sample_block(work, xy[a] - offset, theta, marked, width, shape)
+            self.parts[t] = PartModel(BlockModel(shape, template, anchor_share=0.5,
+                                                 zero_mean_share=0.3),
+                                      length=marked, width=width, width_ratio=part.width_ratio,
+                                      follows_length=part.width_follows_length)
+        # the chest's bone from the pelvis
+        self.longest[JOINT_INDEX["chest"]] = max(
+            float(np.hypot(*(xy[steps.CHEST] - xy[steps.PELVIS]))),
+            pph * anatomical_length("pelvis", "chest"))
+        self.scale0 = steps.body_scale(xy, self.longest)
+        self.scale = 1.0
+        q, r = (KALMAN_Q * self.torso0) ** 2, (KALMAN_R * self.torso0) ** 2
+        self.r0 = r
+        self.kalmans = [ConstantAccelerationKalman(p, q=q, r=r, p0=r) for p in xy]
+        self.definitions = JointDefinitions()
+        self.prev = FrameState(self.first, xy.copy(), xy=xy.copy(), conf=np.ones(len(JOINTS)))
+        self.lost = 0
+        self.overruled = np.zeros(len(sides.GROUPS))  # share of recent frames each group
+        #                                               overruled the model's labelling
+        self.held = xy.copy()   # each joint where it was last held with confidence
+        self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
+        lm = self._run_model(image, self.good_crop)
+        presence, xyz = np.nan, None
+        if lm is not None:
+            flips, lm, _cue, _rel = steps.read_landmarks(lm, self.definitions, xy)
+            self.definitions.learn(lm.xy, xy)
+            presence, xyz = lm.pose_presence, steps.model_xyz(lm)
+        self.prev.landmarks = lm
+        keyed = np.zeros(len(JOINTS), bool)
+        keyed[list(self.keyframes.get(self.first, {}))] = True
+        self._append(self.first, xy.copy(), np.ones(len(JOINTS)), keyed, presence, xyz)
+        self.started = True
+
+    def _run_model(self, image, crop):
+        self.model_runs += 1
+        return self.model.run(image, crop)
+
+    # -- one frame ---------------------------------------------------------------------------
+
+    def _appearance(self, work, offset):
+        """callable(joints (16, 2), group) -> the mean relative D of the group's limb blocks
+        placed on the joints (``sides.choose_flips``)."""
+        def relative_d(joints, group):
+            ds = []
+            for j in group:
+                part = self.parts.get(j)
+                if part is None or part.typical_d is None:
+                    continue
+                a = ANCHOR[j]
+                d = joints[j] - joints[a]
+                length = max(float(np.hypot(*d)), 1e-3)
+                width = part.width_ratio * length if part.follows_length else part.width
+                sample = sample_block(work, joints[a] - offset, float(np.arctan2(d[1], d[0])),
+                                      length, width, part.model.shape)
+                ds.append(part.model.difference(sample[None])[0] / part.typical_d)
+            return float(np.mean(ds)) if ds else 0.0
+        return relative_d
+
+    def _track(self, number, image):
+        prev = self.prev
+        state = FrameState(number, steps.predict(self.kalmans))
+        pred = state.pred
+        torso = torso_of(prev.xy)
+        work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
+        motion = np.hypot(*(pred - prev.xy).T)
+        refound = False
+        # the model runs on every frame (carrying frames between runs by the prediction alone
+        # scored clearly worse on the bench)
+        state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
+                                     self.lost)
+        lm = self._run_model(image, state.crop)
+        presence = lm.pose_presence   # recorded whether or not the answer is taken
+        flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
+                                                   self._appearance(work, offset), prev.xy,
+                                                   self.overruled)
+        limbs = [JOINT_INDEX[n] for n in steps.LIMB_LANDMARK]
+        far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
+                  np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
+        # a lost body is looked for ever wider around where it was last held
+        if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
+            state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
+            # overruled share <- (1 - rate) share + rate [flipped]
+            self.overruled += sides.OVERRULED_RATE * (np.array(flips, float) - self.overruled)
+            # the crop the landmarks' own body implies, for the next frames
+            self.good_crop = steps.crop_for(cue)
+            refound = self.lost > 0
+            if refound:
+                # re-found: the gates open around the model's answer
+                motion = np.maximum(motion, np.hypot(*(cue - pred).T))
+            self.lost = 0
+        else:
+            self.lost += 1
+        fixed = self.keyframes.get(number, {})
+        xy = state.xy
+        for stage in FUSE_STAGES:
+            # the blocks search from the prediction (carried by the fused parent), so they are
+            # a cue of their own, not the landmark's echo
+            starts = np.full((len(JOINTS), 2), np.nan)
+            for j in stage:
+                a = ANCHOR.get(j)
+                starts[j] = pred[j] if a is None else xy[a] + (pred[j] - pred[a])
+            found = steps.measure_stage(self.parts, work, offset, xy, starts,
+                                        [j for j in stage if j not in fixed], self.scale)
+            for j in stage:
+                if j in fixed:
+                    xy[j], state.conf[j], state.keyed[j] = fixed[j], 1.0, True
+                    continue
+                if j in found:
+                    tip, d = found[j]
+                    part = self.parts[j]
+                    typical = part.typical_d if part.typical_d is not None else d
+                    state.cue_b[j] = tip
+                    state.d_b[j] = d
+                    state.rel_b[j] = float(np.clip(typical / max(d, 1e-6), 0.0, 1.0))
+                if j == steps.CHEST and not np.all(np.isfinite(state.cue_l[j])):
+                    # no landmark: the chest keeps its place on the trunk
+                    xy[j] = xy[steps.PELVIS] + (prev.xy[j] - prev.xy[steps.PELVIS])
+                    state.conf[j] = state.conf[steps.PELVIS]
+                    continue
+                xy[j], state.conf[j] = steps.fuse_joint(
+                    pred[j], state.cue_l[j], state.rel_l[j], state.cue_b[j], state.rel_b[j],
+                    torso, motion[j])
+                if steps.check_bone(xy, j, self.longest[j], self.scale):
+                    state.conf[j] *= 0.5
+                xy[j] = np.clip(xy[j], -0.5, self._limit)
+        if fixed:
+            self._take_key(state, fixed)
+        if refound:
+            # the filters restart where the person was found again (no velocity from the gap)
+            for j, k in enumerate(self.kalmans):
+                k.reset(xy[j])
+        steps.update(self.kalmans, state, self.r0)
+        held = state.conf >= 0.5
+        self.held[held] = xy[held]
+        self._typicals(state)
+        steps.adapt_blocks(self.parts, work, offset, state, ADAPT_RATE)
+        s = steps.body_scale(xy, self.longest) / self.scale0
+        self.scale = float(np.clip(s, self.scale * 0.97, self.scale * 1.03))
+        xyz = steps.model_xyz(state.landmarks) if state.landmarks is not None else None
+        self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence, xyz)
+        self.prev = state
+
+    def _typicals(self, state):
+        """Each part's typical D: the first match's, then a running mean of the confident
+        matches (each capped at twice the typical, so a bad frame moves it little)."""
+        for j, part in self.parts.items():
+            d = state.d_b[j]
+            if not np.isfinite(d):
+                continue
+            if part.typical_d is None:
+                part.typical_d = max(d, 1e-3)
+            elif state.conf[j] >= 0.6:
+                part.typical_d = 0.9 * part.typical_d + 0.1 * min(d, 2.0 * part.typical_d)
+
+    def _take_key(self, state, fixed):
+        """A keyframe: its joints override both cues; the relations to the landmarks are
+        learned again from it; its correction is spread over the frames before it."""
+        lm = state.landmarks
+        keyed = [j for j in fixed]
+        if lm is not None:
+            self.definitions.learn(lm.xy, state.xy, keyed)
+        k = len(self.xy)
+        span = min(KEY_SPREAD, k - 1)
+        if span <= 0:
+            return
+        residual = np.zeros((len(JOINTS), 2))
+        own = self._own_estimate(state, keyed)
+        residual[keyed] = state.xy[keyed] - own[keyed]
+        for i in range(1, span + 1):
+            row = k - i
+            if self.keyed[row].any():
+                break
+            self.xy[row] = self.xy[row] + residual * ((span + 1 - i) / (span + 1))
+
+    def _own_estimate(self, state, keyed):
+        """Where the tracker alone put the keyed joints: the landmark cue, else the prediction."""
+        own = state.pred.copy()
+        ok = np.all(np.isfinite(state.cue_l), axis=1)
+        own[ok] = state.cue_l[ok]
+        return own
+
+    def _append(self, number, xy, conf, keyed, presence, xyz):
+        self.frames.append(number)
+        self.xy.append(xy)
+        self.confidence.append(conf)
+        self.keyed.append(keyed)
+        self.presence.append(presence)
+        self.xyz.append(np.full((len(JOINTS), 3), np.nan) if xyz is None else xyz)
+
+    # -- public ------------------------------------------------------------------------------
+
+    def steps(self):
+        """Track frame after frame; yields (done, total) after each frame."""
+        for number, image in self.source.frames(self.first, self.last):
+            if not self.started:
+                self._start(image)
+            else:
+                self._track(number, image)
+            yield len(self.frames), self.total
+
+    def result(self):
+        """Tracks of every frame finished so far; runs of low-confidence frames interpolated
+        (section 3.2); model_presence and model_xyz filled."""
+        if not self.frames:
+            raise VidmocapError("no frame has been tracked yet")
+        xy = interpolate_unreliable(np.array(self.xy), np.array(self.confidence),
+                                    np.array(self.keyed), INTERPOLATE_BELOW, MAX_GAP)
+        return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
+                      frames=np.array(self.frames, np.int64), xy=xy,
+                      confidence=np.array(self.confidence),
+                      model_presence=np.array(self.presence, np.float64),
+                      model_xyz=np.array(self.xyz, np.float64))
