@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy
 
 import vidmocap_addon  # noqa: E402
 from vidmocap_addon import anim_compat, cli, pipeline, pose_math  # noqa: E402
@@ -78,9 +78,7 @@ def addon():
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory, addon):
-    synthetic = pytest.importorskip("core.sample", reason="core.sample missing")
-    pytest.importorskip("core.tracks.tracker", reason="core.tracks.tracker not written yet")
-    pytest.importorskip("core.skeleton.reconstruct", reason="core.skeleton.reconstruct not written yet")
+    import core.sample as synthetic
     folder = tmp_path_factory.mktemp("clips")
     synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=8, image_size=(256, 144))
     focal = json.loads((folder / "walk" / "gt.json").read_text())["camera"]["focal_px"]
@@ -182,9 +180,7 @@ def walk_320(tmp_path_factory, addon):
     """A 12-frame generated walk at 320 x 180, and a .blend holding a Mixamo-named rig
     ("Mixamo": A-pose, random rolls, centimetres under a turned object, a mesh parented to it)
     and a lamp."""
-    synthetic = pytest.importorskip("core.sample", reason="core.sample missing")
-    pytest.importorskip("core.tracks.tracker", reason="core.tracks.tracker not written yet")
-    pytest.importorskip("core.skeleton.reconstruct", reason="core.skeleton.reconstruct not written yet")
+    import core.sample as synthetic
     from test_addon_retarget import save_character_blend
     folder = tmp_path_factory.mktemp("walk320")
     synthetic.render_case(str(folder / "walk"), motion="walk", n_frames=12, image_size=(320, 180))

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy
 
 from core.retarget import maths as rt  # noqa: E402
 from core.body import BONES, JOINT_INDEX as J  # noqa: E402

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy
 
 import vidmocap_addon  # noqa: E402
 from vidmocap_addon import cli, clip_data  # noqa: E402

@@ -9,10 +9,8 @@ import json
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
-synthetic = pytest.importorskip("core.sample", reason="core.sample (generated clips) missing")
-pytest.importorskip("core.tracks.tracker", reason="core.tracks.tracker not written yet")
-pytest.importorskip("core.skeleton.reconstruct", reason="core.skeleton.reconstruct not written yet")
+import bpy
+import core.sample as synthetic
 
 import vidmocap_addon  # noqa: E402
 from core.io.formats import read_markers  # noqa: E402

@@ -27,7 +27,7 @@ FOCAL_PX = 35.0 / 36.0 * SIZE[0]  # the renderer's camera: given, so the solve s
 OPTIONS = ["--focal-px", repr(FOCAL_PX), "--bvh"]
 WAIT_S = 120  # bound on every wait: a hang fails the test instead of stalling the suite
 
-distributed = pytest.importorskip("distributed")
+import distributed
 
 
 @pytest.fixture(scope="module")
@@ -142,6 +142,10 @@ def test_changed_options_redo_every_clip(clips, serial, tmp_path):
     other = batch.plan_jobs(batch.find_clips(clips), out, bvh=True, focal_px=FOCAL_PX,
                             height_m=1.6)
     assert not any(batch.up_to_date(job) for job in other)
+    paper = batch.plan_jobs(batch.find_clips(clips), out, bvh=True, focal_px=FOCAL_PX,
+                            detector="off")
+    assert all(job["detector"] == "off" for job in paper)
+    assert not any(batch.up_to_date(job) for job in paper)
     os.utime(jobs[0]["markers"])  # a markers file touched: only that clip is stale
     assert [batch.up_to_date(job) for job in jobs] == [False] + [True] * (N_CLIPS - 1)
 

@@ -5,7 +5,7 @@ import os
 import numpy as np
 
 from benchmarks.cases import load_case, tracks_from_ground_truth
-from benchmarks.e2e_jitter import cached_tracks, solve_scores
+from benchmarks.experiments.e2e_jitter import cached_tracks, solve_scores
 from core.sample import render_case
 
 

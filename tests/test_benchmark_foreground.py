@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.foreground_oracle import off_body_share, true_body_mask
+from benchmarks.experiments.foreground_oracle import off_body_share, true_body_mask
 from core.body import JOINT_INDEX, JOINTS, REST_POSE_UNIT
 
 

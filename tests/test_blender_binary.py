@@ -18,7 +18,7 @@ import pytest
 from blender_chroot import ACTION_CURVES, MARKS, REPO, TOOL
 
 pytestmark = MARKS
-synthetic = pytest.importorskip("core.sample", reason="core.sample (generated clips) missing")
+import core.sample as synthetic
 
 N_FRAMES = 10
 READ_BACK = """

@@ -11,7 +11,7 @@ reads back from its markers."""
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy
 
 import vidmocap_addon  # noqa: E402
 from core import sample as synthetic  # noqa: E402

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-bpy = pytest.importorskip("bpy")
+import bpy
 
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 

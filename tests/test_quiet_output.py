@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-bpy = pytest.importorskip("bpy")
-synthetic = pytest.importorskip("core.sample", reason="core.sample missing")
+import bpy
+import core.sample as synthetic
 
 from vidmocap_addon.quiet import held_output  # noqa: E402
 

@@ -89,7 +89,7 @@ def test_an_arm_that_jumps_away_is_flagged(seed):
 
 
 def test_auc_of_the_classifier_benchmark_by_hand():
-    from benchmarks.loss_detector import auc_lower
+    from benchmarks.experiments.loss_detector import auc_lower
 
     assert auc_lower(np.array([0.1, 0.2]), np.array([0.8, 0.9])) == 1.0   # lost all lower
     assert auc_lower(np.array([0.9]), np.array([0.1])) == 0.0

@@ -48,6 +48,11 @@ def _poll_joint_clip(cls, context, missing_message):
     return clip
 
 
+def _count(n, noun):
+    """"1 frame", "14 frames": a count with its noun in the right number."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 class VIDMOCAP_OT_add_joint_markers(bpy.types.Operator):
     """Add one track per joint at the current frame, laid out as a stick figure to drag onto the person"""
     bl_idname = "vidmocap.add_joint_markers"
@@ -163,8 +168,8 @@ class VIDMOCAP_OT_track_joints(bpy.types.Operator):
         if frames == 0 and not stopped:
             text = "All frames tracked and no marker moved: nothing to re-track"
         else:
-            text = (f"{'Stopped, kept' if stopped else 'Tracked'} {frames} frames, "
-                    f"{disabled} joint-frames lost")
+            text = (f"{'Stopped, kept' if stopped else 'Tracked'} {_count(frames, 'frame')}, "
+                    f"{_count(disabled, 'joint-frame')} lost")
         clip.vidmocap.status = text
         self.report({'WARNING' if stopped or disabled else 'INFO'}, text)
 

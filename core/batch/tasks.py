@@ -35,6 +35,7 @@ import tempfile
 import time
 
 from ..io.atomic import new_file_mode, write_json
+from ..io.digest import sha256_of
 from ..errors import VidmocapError
 
 MOVIE_EXTENSIONS = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".ogv")
@@ -45,7 +46,7 @@ BATCH_SCRIPT = os.path.join(os.path.abspath(os.path.join(os.path.dirname(__file_
                             "scripts", "vidmocap_batch.py")
 # options that change what a clip's outputs hold (the manifest's hash covers them)
 OUTPUT_OPTIONS = ("blend", "bvh", "fbx", "retarget", "in_place", "foot_contact", "focal_mm",
-                  "sensor_mm", "focal_px", "height_m")
+                  "sensor_mm", "focal_px", "height_m", "detector")
 
 
 def find_clips(folder):
@@ -82,12 +83,12 @@ def find_clips(folder):
 
 def plan_jobs(clips, out_dir, *, blend=False, bvh=False, fbx=False, retarget=None,
               in_place=False, foot_contact=True, focal_mm=None, sensor_mm=None, focal_px=None,
-              height_m=1.75, blender=None):
+              height_m=1.75, blender=None, detector="on"):
     """One job (a dict of convert_clip's keyword arguments) per (name, clip, markers) of
     ``clips``; the settings are the batch's options, the same for every clip."""
     settings = dict(blend=blend, bvh=bvh, fbx=fbx, retarget=retarget, in_place=in_place,
                     foot_contact=foot_contact, focal_mm=focal_mm, sensor_mm=sensor_mm,
-                    focal_px=focal_px, height_m=height_m, blender=blender)
+                    focal_px=focal_px, height_m=height_m, blender=blender, detector=detector)
     return [dict(name=name, clip=clip, markers=markers, out_dir=str(out_dir), **settings)
             for name, clip, markers in clips]
 
@@ -132,14 +133,6 @@ def _file_stats(path):
     return out
 
 
-def _sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def rig_file(spec):
     """FILE.blend of a ``FILE.blend:ARMATURE`` spec (split after the last ".blend:", as the
     headless command does); raises VidmocapError."""
@@ -157,7 +150,7 @@ def input_state(job):
     rig = _file_stats(rig_file(job["retarget"])) if job["retarget"] else []
     options = {k: job[k] for k in OUTPUT_OPTIONS}
     document = {"version": MANIFEST_VERSION, "clip": clip, "rig": rig, "options": options,
-                "markers": _sha256(job["markers"])}
+                "markers": sha256_of(job["markers"])}
     key = hashlib.sha256(json.dumps(document, sort_keys=True).encode("utf-8")).hexdigest()
     newest = max([s[2] for s in clip + rig] + [os.stat(job["markers"]).st_mtime_ns])
     return key, newest
@@ -281,7 +274,7 @@ def _track_and_solve(job):
     markers = read_markers(job["markers"])
     check_marker_image_size(markers, source.size, job["markers"])
     camera.focal_in_pixels(source.size)  # a bad camera fails before the long work
-    tracks = track_clip(source, markers)
+    tracks = track_clip(source, markers, detector=job["detector"])
     check_tracks(tracks)
     skeleton = solve(tracks, camera=camera, height_m=job["height_m"])
     return tracks, skeleton
@@ -289,7 +282,7 @@ def _track_and_solve(job):
 
 def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=False,
                  retarget=None, in_place=False, foot_contact=True, focal_mm=None, sensor_mm=None,
-                 focal_px=None, height_m=1.75, blender=None):
+                 focal_px=None, height_m=1.75, blender=None, detector="on"):
     """Convert one clip: track its 16 joints from the frame-one ``markers``, solve in 3D, and
     write the outputs the options ask for into ``out_dir`` (see the module docstring).
 
@@ -298,7 +291,8 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
     "FILE.blend:ARMATURE" to bake the motion onto (Blender); in_place: drop the rig's root
     travel; foot_contact: pin planted feet (Blender outputs); focal_mm + sensor_mm or focal_px:
     the camera (estimated when none); height_m: the subject's height, m; blender: a Blender
-    binary for the Blender outputs (else the bpy module).
+    binary for the Blender outputs (else the bpy module); detector: "on" (the fused tracker)
+    or "off" (the paper's tracker alone), as ``track --detector``.
 
     Returns {"clip": name, "status": "converted" | "failed", "frames": tracked frames or None,
     "seconds": wall time, "reason": one line or None, "worker": "host:pid", "files": [names]},
@@ -310,7 +304,7 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
     job = dict(name=name, clip=clip, markers=markers, out_dir=str(out_dir), blend=blend, bvh=bvh,
                fbx=fbx, retarget=retarget, in_place=in_place, foot_contact=foot_contact,
                focal_mm=focal_mm, sensor_mm=sensor_mm, focal_px=focal_px, height_m=height_m,
-               blender=blender)
+               blender=blender, detector=detector)
     start = time.monotonic()
     started = time.time()
     stage = None

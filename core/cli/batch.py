@@ -97,7 +97,7 @@ def batch_command(args):
                      retarget=args.retarget, in_place=args.in_place,
                      foot_contact=args.foot_contact, focal_mm=args.focal_mm,
                      sensor_mm=args.sensor_mm, focal_px=args.focal_px, height_m=args.height,
-                     blender=args.blender)
+                     blender=args.blender, detector=args.detector)
     names = {job["name"] for job in jobs}
     remove_partials(args.out_dir, names)  # staging left by a run that was killed
     todo = [job for job in jobs if not up_to_date(job)]
@@ -147,6 +147,7 @@ def batch_command(args):
 
 
 def add_parsers(sub):
+    from .common import add_detector_argument
     from .solve import add_camera_arguments
 
     p = sub.add_parser("batch", help="convert every clip of a folder, serially or over a Dask "
@@ -172,4 +173,5 @@ def add_parsers(sub):
                    help="Blender binary for the Blender outputs on the workers (default: the "
                         "bpy module)")
     add_camera_arguments(p)
+    add_detector_argument(p)
     p.set_defaults(handler=batch_command)

@@ -151,3 +151,10 @@ def print_summary(command, files, tracks, *, focal_line=None):
           f"({100.0 * lost / max(total, 1):.1f} %)")
     if focal_line:
         print(f"  focal length {focal_line}")
+
+
+def add_detector_argument(parser):
+    """The `--detector on|off` option of track, run and batch (core.tracks.tracker.make_run)."""
+    parser.add_argument("--detector", choices=("on", "off"), default="on",
+                        help="on: fuse the landmark model with the paper's tracker (needs "
+                             "`python -m core model fetch` once); off: the paper's tracker alone")

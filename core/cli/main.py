@@ -19,8 +19,8 @@ summary on stdout (core.cli.common.print_summary).
 import argparse
 import sys
 
-from .common import (CLIP_HELP, FRAMES_HELP, check_output_file, open_track_inputs,
-                         parse_frame_range, print_summary)
+from .common import (CLIP_HELP, FRAMES_HELP, add_detector_argument, check_output_file,
+                     open_track_inputs, parse_frame_range, print_summary)
 from ..errors import VidmocapError
 
 
@@ -51,12 +51,6 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"vidmocap: error: {self.prog}: {message} (see {self.prog} --help)\n")
-
-
-def add_detector_argument(parser):
-    parser.add_argument("--detector", choices=("on", "off"), default="on",
-                        help="on: fuse the landmark model with the paper's tracker (needs "
-                             "`python -m core model fetch` once); off: the paper's tracker alone")
 
 
 def build_parser():

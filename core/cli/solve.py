@@ -140,7 +140,7 @@ def add_parsers(sub):
     p.add_argument("clip", help=CLIP_HELP)
     p.add_argument("--markers", required=True, help="markers.json of the first frame")
     p.add_argument("--out-dir", required=True, help="folder for tracks.json, skeleton.json, .bvh")
-    from .main import add_detector_argument
+    from .common import add_detector_argument
     add_detector_argument(p)
     add_camera_arguments(p)
     p.add_argument("--frames", metavar="A:B", help=FRAMES_HELP)

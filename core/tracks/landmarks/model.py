@@ -18,6 +18,7 @@ import tempfile
 import zipfile
 
 from ...io.atomic import write_bytes
+from ...io.digest import sha256_of
 from ...errors import VidmocapError
 
 MODEL_FILE = "pose_landmark_full.tflite"
@@ -50,15 +51,6 @@ def model_dir():
         return os.path.expanduser("~/Library/Caches/vidmocap")
     base = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
     return os.path.join(base, "vidmocap")
-
-
-def sha256_of(path):
-    """Hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def check_model(path):

@@ -1,6 +1,6 @@
 """Our tracker's 2D scores averaged over small perturbations of the frame-one markers.
 
-    python benchmarks/jitter.py [--clips ../shared/bench/clips] [--only NAME,...] [--seeds 8]
+    python benchmarks/experiments/jitter.py [--clips ../shared/bench/clips] [--only NAME,...] [--seeds 8]
                                 [--sigma 1.0] [--options '{"flow_share": 0}'] [--cpu N]
 
 One tracking result per clip swings with any small change (cmu-walk's pck20 between 0.22 and
@@ -16,7 +16,7 @@ import argparse
 import os
 import sys
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, REPO)
 
 from benchmarks import tracker_cases  # noqa: E402

@@ -1,6 +1,6 @@
 """What a perfect foreground would buy the tracker: its foreground channel drawn from the truth.
 
-    python benchmarks/foreground_oracle.py [--clips ../shared/bench/clips] [--only NAME,...]
+    python benchmarks/experiments/foreground_oracle.py [--clips ../shared/bench/clips] [--only NAME,...]
                                            [--mode replace|min|colour] [--seeds 4] [--sigma 1.0]
                                            [--options '{...}'] [--cpu N]
 
@@ -22,7 +22,7 @@ import argparse
 import os
 import sys
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, REPO)
 
 from benchmarks import tracker_cases  # noqa: E402

@@ -1,6 +1,6 @@
 """How well the tracker knows when it has lost a joint: its scores as a classifier against gt.json.
 
-    python benchmarks/loss_detector.py [--clips ../shared/bench/clips] [--only NAME,...]
+    python benchmarks/experiments/loss_detector.py [--clips ../shared/bench/clips] [--only NAME,...]
                                        [--options '{...}'] [--threshold 0.6] [--cpu N]
 
 Each clip is tracked once from its markers (default options unless --options). On frames 2..N
@@ -18,7 +18,7 @@ import argparse
 import os
 import sys
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, REPO)
 
 from benchmarks import tracker_cases  # noqa: E402

@@ -1,6 +1,6 @@
 """Our tracker's speed on one CPU, and where a frame's time goes.
 
-    python benchmarks/tracker_fps.py [--clips ../shared/bench/clips] [--only NAME,...]
+    python benchmarks/experiments/tracker_fps.py [--clips ../shared/bench/clips] [--only NAME,...]
                                      [--repeats 5] [--options '{...}'] [--cpu N]
 
 Tracks every clip ``--repeats`` times from its frame-one markers (frames decoded beforehand,
@@ -18,7 +18,7 @@ import os
 import sys
 import time
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, REPO)
 
 from benchmarks import tracker_cases  # noqa: E402

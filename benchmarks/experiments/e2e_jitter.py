@@ -1,6 +1,6 @@
 """End-to-end 3D scores (our tracker, then the solve) averaged over small marker perturbations.
 
-    python benchmarks/e2e_jitter.py --work W [--clips ../shared/bench/clips] [--only NAME,...]
+    python benchmarks/experiments/e2e_jitter.py --work W [--clips ../shared/bench/clips] [--only NAME,...]
                                     [--seeds 6] [--sigma 1.0] [--options '{"refine": false}']
                                     [--tracker-options '{}'] [--no-sample] [--retrack] [--cpu N]
 
@@ -26,7 +26,7 @@ import os
 import pickle
 import sys
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 if REPO not in sys.path:
     sys.path.insert(0, REPO)
 
