@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import sys
+import zipfile
 
 import pytest
 
@@ -282,3 +283,12 @@ def test_modal_build_skeleton_in_the_gui_stops_on_esc_and_finishes(case, tmp_pat
     assert result["keyed_frames"] == list(range(1, N_FRAMES + 1))
     blocks = result["after_finish"]["blocks"]
     assert "VidMocap_walk" in blocks["objects"] and blocks["actions"] == ["walk"]
+
+
+def test_the_zip_holds_what_the_addon_runs_and_no_test_fixtures(installed):
+    names = set(zipfile.ZipFile(installed).namelist())
+    assert {"blender_manifest.toml", "vidmocap_addon/__init__.py", "core/tracks/tracker.py",
+            "core/skeleton/reconstruct.py", "core/retarget/maths.py", "core/io/video.py",
+            "models/pose_landmark_full.tflite"} <= names
+    assert not [n for n in names if n.startswith(("core/sample/", "tests/", "benchmarks/",
+                                                  "scripts/", "docs/"))]

@@ -72,6 +72,16 @@ def test_no_field_for_a_box_under_eight_pixels(rng):
     assert not flow.advance(image, (10, 10, 20, 20))
 
 
+def test_no_field_for_a_strip_too_thin_for_opencvs_pyramid(rng):
+    """A box clipped to a thin strip at the frame's edge: OpenCV's DIS crashes the process on
+    images under 16 rows (at the flow's scale), so such a box gets no field; 16 rows do."""
+    image = texture(rng, (80, 480), 6)
+    flow = BodyFlow(scale=0.5)
+    flow.advance(image, (0, 0, 480, 80))
+    assert not flow.advance(image, (0, 50, 400, 74))     # 200 x 12 at scale 0.5
+    assert flow.advance(image, (0, 40, 400, 72))         # 200 x 16
+
+
 def swing_pose(frame):
     """(16, 2) joints on 1-based ``frame``: the body drifts right 1.5 px/frame and the left arm
     swings out and back from the shoulder at 8 deg/frame, turning round every 6 frames (the

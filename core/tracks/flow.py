@@ -23,6 +23,10 @@ import numpy as np
 FINEST_LEVEL = 1
 SEGMENT_SAMPLES = 9                      # sample points along a segment, s = 0 .. 1
 SEGMENT_COLUMNS = (-0.25, 0.0, 0.25)     # offsets across it, fractions of the block width
+# OpenCV's DIS reads out of bounds (a segmentation fault, not an exception) on images under 16
+# rows wide or high at this preset (its patch is 8 pixels; a box clipped to a thin strip at the
+# frame's edge is one): smaller boxes get no flow
+MIN_FLOW_SIDE = 16
 
 
 class BodyFlow:
@@ -50,7 +54,8 @@ class BodyFlow:
     def advance(self, image, box):
         """Take the next frame, (H, W, 3) uint8 BGR (or (H, W) grey), and compute the flow from
         the previous frame inside ``box`` = (x0, y0, x1, y1) full-frame pixels. Returns whether
-        a flow field is available (False on the first frame or for a box under 8 x 8 pixels)."""
+        a flow field is available (False on the first frame, or for a box whose downscaled
+        width or height is under ``MIN_FLOW_SIDE`` pixels)."""
         current = self._grey(image)
         previous, self._previous = self._previous, current
         self._flow = None
@@ -59,7 +64,7 @@ class BodyFlow:
         h, w = current.shape
         x0, y0 = (max(int(np.floor(v * self.scale)), 0) for v in box[:2])
         x1, y1 = (min(int(np.ceil(v * self.scale)), limit) for v, limit in zip(box[2:], (w, h)))
-        if x1 - x0 < 8 or y1 - y0 < 8:
+        if x1 - x0 < MIN_FLOW_SIDE or y1 - y0 < MIN_FLOW_SIDE:
             return False
         self._flow = self._dis.calc(np.ascontiguousarray(previous[y0:y1, x0:x1]),
                                     np.ascontiguousarray(current[y0:y1, x0:x1]), None)
