@@ -131,9 +131,9 @@ def test_core_imports_without_blender():
             "sys.modules['bpy'] = None\n"  # makes `import bpy` raise ImportError
             "sys.modules['mathutils'] = None\n"
             "import core, core.cli.main, core.io.formats, core.io.video\n"
-            "for module in pkgutil.iter_modules(core.__path__):\n"
-            "    if module.name != '__main__':\n"
-            "        importlib.import_module('core.' + module.name)\n"
+            "for module in pkgutil.walk_packages(core.__path__, 'core.'):\n"
+            "    if module.name != 'core.__main__':\n"
+            "        importlib.import_module(module.name)\n"
             "core.cli.main.build_parser()\n"
             "print('ok')\n")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
