@@ -30,7 +30,8 @@ from core.skeleton.focal_estimate import (FALLBACK_FOCAL_MM, FALLBACK_SENSOR_MM,
                                  MAX_FRAMES, _costs, curve_minimum)
 from core.io.formats import read_tracks  # noqa: E402
 from core.sample.metrics import score_3d  # noqa: E402
-from core.skeleton.reconstruct import SolveOptions, solve  # noqa: E402
+from core.skeleton.reconstruct import SolveOptions  # noqa: E402
+from core.skeleton.solve import solve  # noqa: E402
 from core.sample import look_at_camera, project, walk_motion  # noqa: E402
 from core.skeleton.upright_focal import upright_focal  # noqa: E402
 

@@ -29,7 +29,8 @@ from core.skeleton.camera import CameraSpec  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
 from core.io.formats import read_tracks, write_skeleton  # noqa: E402
 from core.sample.metrics import score_3d  # noqa: E402
-from core.skeleton.reconstruct import SolveOptions, solve  # noqa: E402
+from core.skeleton.reconstruct import SolveOptions  # noqa: E402
+from core.skeleton.solve import solve  # noqa: E402
 from core.body import JOINTS  # noqa: E402
 
 PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False,

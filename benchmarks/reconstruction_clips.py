@@ -39,7 +39,7 @@ from core.skeleton.camera import CameraSpec  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
 from core.io.formats import read_tracks, write_tracks  # noqa: E402
 from core.sample.metrics import procrustes_align, score_3d  # noqa: E402
-from core.skeleton.reconstruct import solve  # noqa: E402
+from core.skeleton.solve import solve  # noqa: E402
 from core.tracks.tracker import stored_precision, track_clip  # noqa: E402
 from core.io.video import open_video  # noqa: E402
 

@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from core.skeleton.camera import CameraSpec  # noqa: E402
 from core.io.formats import Tracks  # noqa: E402
 from core.sample.metrics import score_3d  # noqa: E402
-from core.skeleton.reconstruct import solve  # noqa: E402
+from core.skeleton.solve import solve  # noqa: E402
 from core.sample import (look_at_camera, project, run_motion, walk_motion,  # noqa: E402
                             wave_motion, world_to_camera)
 

@@ -46,7 +46,7 @@ def test_the_legs_jitter_cap_keeps_a_runners_legs_long():
                                         axis=1))
     true_ratio = (length("hip_l", "knee_l") + length("knee_l", "ankle_l")) / length("pelvis",
                                                                                     "chest")
-    # the bounds on the lightly smoothed tracks, as core.skeleton.reconstruct.solve measures them
+    # the bounds on the lightly smoothed tracks, as core.skeleton.solve.solve measures them
     smooth = gaussian_filter1d(xy, SolveOptions().track_sigma_s * 30.0, axis=0, mode="nearest")
     ratios = []
     for noise in (raw, capped):

@@ -16,7 +16,7 @@ import bpy
 import vidmocap_addon  # noqa: E402
 from core import sample as synthetic  # noqa: E402
 from core.io.formats import read_markers  # noqa: E402
-from core.skeleton.reconstruct import solve  # noqa: E402
+from core.skeleton.solve import solve  # noqa: E402
 from core.tracks.tracker import marker_precision, stored_precision, track_clip  # noqa: E402
 from core.io.video import open_video  # noqa: E402
 from vidmocap_addon import clip_data, pipeline  # noqa: E402

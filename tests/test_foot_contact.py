@@ -145,7 +145,7 @@ def _solve_like_walk(rng, *, noise_m=0.03, drift_m=0.10):
 
 
 def test_solve_like_noise_stances_found_and_pinned(rng):
-    """3 cm per axis and frame on the ankles and a 10 cm drift, as core.skeleton.reconstruct.solve
+    """3 cm per axis and frame on the ankles and a 10 cm drift, as core.skeleton.solve.solve
     gives on the walk clip, where the absolute thresholds find almost no stance: the relative
     test (the planted foot is the slower by far) finds >= 85 % of the stance frames (91-97 %
     measured over seeds 0-7), >= 80 % of its contact frames have the clean ankle within 1 cm

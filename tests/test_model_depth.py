@@ -10,7 +10,8 @@ from core.skeleton import model_depth
 from core.skeleton.camera import CameraSpec
 from core.io.formats import Tracks, read_tracks, write_tracks
 from core.sample.metrics import score_3d
-from core.skeleton.reconstruct import SolveOptions, solve
+from core.skeleton.reconstruct import SolveOptions
+from core.skeleton.solve import solve
 from core.body import JOINT_INDEX, JOINTS
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
 

@@ -1,4 +1,4 @@
-"""core.skeleton.reconstruct.solve on synthetic walks seen by a known camera (core.sample)."""
+"""core.skeleton.solve.solve on synthetic walks seen by a known camera (core.sample)."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,8 @@ from core.skeleton.camera import CameraSpec
 from core.errors import VidmocapError
 from core.io.formats import Tracks
 from core.sample.metrics import score_3d
-from core.skeleton.reconstruct import SolveOptions, smooth_tracks, solve
+from core.skeleton.reconstruct import SolveOptions, smooth_tracks
+from core.skeleton.solve import solve
 from core.body import BONES, JOINT_INDEX
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
 

@@ -6,7 +6,8 @@ import pytest
 from core.skeleton.camera import CameraSpec
 from core.io.formats import Tracks
 from core.sample.metrics import score_3d
-from core.skeleton.reconstruct import SolveOptions, solve
+from core.skeleton.reconstruct import SolveOptions
+from core.skeleton.solve import solve
 from core.skeleton.refine import SIGMA_ACCEL_M_PER_S2, ClipProblem, knee_hinge_sine
 from core.body import BONES, JOINT_INDEX, JOINTS
 from core.sample import look_at_camera, project, walk_motion, world_to_camera

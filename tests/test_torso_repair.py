@@ -6,7 +6,8 @@ import pytest
 from core.skeleton.camera import CameraSpec
 from core.io.formats import Tracks
 from core.sample.metrics import score_3d
-from core.skeleton.reconstruct import SolveOptions, solve
+from core.skeleton.reconstruct import SolveOptions
+from core.skeleton.solve import solve
 from core.body import JOINT_INDEX
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
 from core.skeleton.torso_repair import fit_similarity, repair_torso, torso_outliers

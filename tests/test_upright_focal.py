@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from core.io.formats import Tracks
-from core.skeleton.reconstruct import solve
+from core.skeleton.solve import solve
 from core.body import JOINT_INDEX
 from core.sample import (look_at_camera, project, run_motion, walk_motion, wave_motion,
                             world_to_camera)

@@ -72,14 +72,14 @@ class SkeletonBuild:
     def solve(self, *, progress=None):
         """Reconstruct (and with Foot Contact on, clean the feet) on this thread; sets
         ``skeleton``. ``progress``: callable(done, total, message) besides ``self.progress``."""
-        reconstruct = core_module("skeleton.reconstruct")
+        solver = core_module("skeleton.solve")
 
         def report(done, total, message=""):
             self._report(done, total, message)
             if progress is not None:
                 progress(done, total, message)
-        skeleton = reconstruct.solve(self.tracks, camera=self.camera, height_m=self.height_m,
-                                     progress=report)
+        skeleton = solver.solve(self.tracks, camera=self.camera, height_m=self.height_m,
+                                 progress=report)
         if self.foot_contact:
             skeleton = clean_feet(skeleton, self.fps)
         self.skeleton = skeleton

@@ -78,7 +78,7 @@ def solve_scores(case, tracks, solve_options):
     from core.skeleton.camera import CameraSpec
     from core.errors import VidmocapError
     from core.sample.metrics import score_3d
-    from core.skeleton.reconstruct import solve
+    from core.skeleton.solve import solve
 
     height = actor_stature_m(case.folder) or DEFAULT_HEIGHT_M
     try:

@@ -261,7 +261,7 @@ def _track_and_solve(job):
     the options checked before the work."""
     from ..skeleton.camera import CameraSpec
     from ..io.formats import check_marker_image_size, read_markers
-    from ..skeleton.reconstruct import check_tracks, solve
+    from ..skeleton.solve import check_tracks, solve
     from ..tracks.tracker import track_clip
     from ..io.video import open_video
 

@@ -49,9 +49,9 @@ def check_solve_options(args):
 
 
 def solve_tracks(tracks, camera, args):
-    """Reconstruct ``tracks`` in 3D (core.skeleton.reconstruct.solve); returns core.io.formats.Skeleton3D."""
+    """Reconstruct ``tracks`` in 3D (core.skeleton.solve.solve); returns core.io.formats.Skeleton3D."""
     from ..progress import StderrProgress
-    from ..skeleton.reconstruct import solve
+    from ..skeleton.solve import solve
 
     return solve(tracks, camera=camera, height_m=args.height, progress=StderrProgress("solve"))
 
@@ -107,7 +107,7 @@ def run_command(args):
     from ..io.formats import write_tracks
     from ..skeleton.key_triangle import KEY_INDEX
     from ..progress import StderrProgress
-    from ..skeleton.reconstruct import check_tracks
+    from ..skeleton.solve import check_tracks
     from ..tracks.tracker import marker_precision, stored_precision, track_clip
 
     camera, frames = check_run_options(args)

@@ -30,8 +30,11 @@ import dataclasses
 
 import numpy as np
 
-from ..errors import VidmocapError
+from .bone_lengths import clip_bone_lengths, table_lengths, track_noise_px
+from .reconstruct import reconstruct_joints
+from .refine import ClipProblem, refine_clip
 from .upright_focal import upright_focal
+from ..errors import VidmocapError
 
 GRID_SIZE = 13
 MAX_FRAMES = 60
@@ -52,10 +55,6 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, 
     """How far the bones stray from constant lengths after the refinement under ``focal_px``:
     the sum of squared bone-length residuals (core.skeleton.refine, in units of SIGMA_LENGTH_M); fps:
     the frame rate of the frames xy (frames per second)."""
-    from .bone_lengths import clip_bone_lengths, table_lengths, track_noise_px
-    from .reconstruct import reconstruct_joints
-    from .refine import ClipProblem, refine_clip
-
     # without the in-plane choice (docs/reconstruction.md, Method 7) and the torso pose (13
     # candidates' worth of torso fits; the bench's focal estimates came out the same or better)
     options = dataclasses.replace(options, in_plane_choice=False, torso_pose=False)

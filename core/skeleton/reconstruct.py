@@ -1,25 +1,16 @@
-"""3D skeleton reconstruction under perspective: tracks.json -> skeleton.json (paper section 4).
+"""The joints of every frame before the refinement: the key triangle, then centre to fringe.
 
-    solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None) -> Skeleton3D
+    reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, options, ...)
+        -> (F, 16, 3) camera space, metres
 
-Steps (each addition to the paper can be switched off in ``SolveOptions`` to measure it):
-0. (addition) torso points the tracker lost predicted from their neighbours (core.skeleton.torso_repair);
-1. the focal length: given (CameraSpec) or estimated from the clip (core.skeleton.focal_estimate);
-2. bone lengths: the subject's height times core.body's proportions, then (addition)
-   re-proportioned from the clip: a bone never projects longer than its length allows
-   (core.skeleton.bone_lengths);
-3. the key triangle: first frame by eqs 6-9 (core.skeleton.calibrate), seeded by solveP3P (addition) or
-   by an upright body facing the camera (the paper); later frames by eqs 10-11, or (addition)
-   chosen over the clip, following the turn of a rigid torso fitted to all seven torso points
-   (core.skeleton.torso_pose);
-4. every other joint centre to fringe by ray-sphere intersection, the near/far choice of each
-   bone decided over the whole clip (addition; core.skeleton.depth_choice), with a third choice, the
-   bone across the view (addition), or frame by frame (the paper);
-5. (addition) a least-squares refinement over the clip (core.skeleton.refine), with (addition) a soft
-   knee hinge;
-6. the world frame: Z up, the floor under the feet (core.skeleton.world_frame).
-Output: Skeleton3D, camera space (x right, y down, z forward), metres; extra carries
-"world", "bone_lengths" and "focal" (how the focal length was obtained).
+The key triangle: on the first frame by eqs 6-9 (core.skeleton.calibrate), seeded by solveP3P
+(addition) or by an upright body facing the camera (the paper); later frames by eqs 10-11, or
+(addition) chosen over the clip, following the turn of a rigid torso fitted to all seven torso
+points (core.skeleton.torso_pose). Every other joint centre to fringe by ray-sphere
+intersection (section 4), the near/far choice of each bone decided over the whole clip
+(addition; core.skeleton.depth_choice, with the body-shape and joint-limit costs here), with a
+third choice, the bone across the view (addition), or frame by frame (the paper).
+``SolveOptions`` switches each addition of the solve (core.skeleton.solve runs the whole).
 """
 
 from dataclasses import dataclass
@@ -28,15 +19,12 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from . import depth_choice, model_depth
-from .bone_lengths import clip_bone_lengths, length_jitter_px, table_lengths
-from .calibrate import calibrate_first_frame, check_key_triangle, key_triangle_model
-from .camera import CameraSpec, pixel_rays
-from ..errors import VidmocapError
-from ..io.formats import Skeleton3D
+from .calibrate import calibrate_first_frame, key_triangle_model
+from .camera import pixel_rays
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
-from ..body import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE, check_height
 from .torso_pose import choose_torso_axes
-from .torso_repair import repair_torso
+from ..body import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
+from ..errors import VidmocapError
 
 # The joints beyond the key triangle, in groups whose near/far choices are decided together,
 # centre to fringe: (group name, [(joint, parent), ...]).
@@ -150,27 +138,6 @@ class SolveOptions:
     torso_pose: bool = True
     model_depth: bool = True
     refine_model_depth: bool = True
-
-
-def check_tracks(tracks):
-    """Raise VidmocapError for tracks that cannot be reconstructed (NaNs, < 2 frames, no size)."""
-    xy = np.asarray(tracks.xy, dtype=np.float64)
-    if xy.ndim != 3 or xy.shape[1:] != (len(JOINTS), 2):
-        raise VidmocapError(f"tracks: expected (frames, {len(JOINTS)}, 2) points, got {xy.shape}")
-    if xy.shape[0] < 2:
-        raise VidmocapError(f"tracks: {xy.shape[0]} frame(s); the reconstruction needs at least "
-                            "two")
-    bad = ~np.isfinite(xy).all(axis=2)
-    if bad.any():
-        t, j = np.argwhere(bad)[0]
-        raise VidmocapError(f"tracks: joint {JOINTS[j]!r} on frame {int(tracks.frames[t])} is "
-                            "not a number (NaN); track or key it before solving")
-    conf = np.asarray(tracks.confidence, dtype=np.float64)
-    if conf.shape != xy.shape[:2] or not np.isfinite(conf).all():
-        raise VidmocapError("tracks: confidences must be finite, one per joint and frame")
-    w, h = tracks.image_size
-    if w <= 0 or h <= 0:
-        raise VidmocapError("tracks: no image_size; the principal point needs it")
 
 
 def _group_unary(name, states, known, left, up, *, leg_abduction=True, knee_hinge=True):
@@ -383,114 +350,3 @@ def check_in_front(xyz, frame_numbers):
         raise VidmocapError(f"frame {int(frame_numbers[t])}: joint {JOINTS[j]!r} reconstructs "
                             f"behind the camera (z = {xyz[t, j, 2]:.3f} m); check the focal "
                             "length and the key triangle")
-
-
-# Each step's share of the solve's progress, about its share of the time on a 300-frame clip
-# (the focal search and the refinement dominate).
-STEP_SHARE = {"focal": 35.0, "lengths": 5.0, "centre to fringe": 10.0, "refine": 37.0}
-
-
-class _SolveProgress:
-    """``progress(done, total=100, message)`` of the solve from its steps' own progress: step
-    ``message`` at ``done / total`` of its own work is at start + share * done / total percent
-    of the whole (shares: {message: weight}, in order)."""
-
-    def __init__(self, progress, shares):
-        self.progress = progress
-        whole = sum(shares.values())
-        self.span = {}
-        start = 0.0
-        for message, weight in shares.items():
-            self.span[message] = (start, 100.0 * weight / whole)
-            start += 100.0 * weight / whole
-
-    def __call__(self, message, done=0, total=1):
-        if self.progress is not None:
-            start, share = self.span[message]
-            self.progress(min(int(start + share * done / max(total, 1)), 99), 100, message)
-
-    def done(self):
-        if self.progress is not None:
-            self.progress(100, 100, "done")
-
-
-def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
-    """Reconstruct the 3D skeleton of a clip from its 2D tracks.
-
-    tracks: core.io.formats.Tracks (F >= 2 frames, no NaNs); camera: CameraSpec or None (focal
-    estimated); height_m: the subject's standing height, metres; options: SolveOptions;
-    progress: callable(done, total, message), done in percent of the solve (total 100),
-    called often (every candidate of the focal search, every evaluation of the refinement);
-    an exception it raises stops the solve and propagates (how a caller interrupts it).
-    Returns Skeleton3D with xyz (F, 16, 3) camera space metres and extra {"world",
-    "bone_lengths", "focal"}. Raises VidmocapError for degenerate input (NaNs, < 2 frames, a
-    collinear or zero-size key triangle, joints behind the camera, a height outside
-    core.body.HEIGHT_RANGE_M).
-    """
-    from .focal_estimate import estimate_focal
-    from .refine import refine_clip
-    from .world_frame import world_frame
-
-    options = options or SolveOptions()
-    camera = camera or CameraSpec()
-    check_tracks(tracks)
-    check_height(height_m)
-    focal_px = camera.focal_in_pixels(tracks.image_size)
-    report = _SolveProgress(progress, {"estimating the focal length": STEP_SHARE["focal"]
-                                       if focal_px is None else 0.0,
-                                       "bone lengths": STEP_SHARE["lengths"],
-                                       "centre to fringe": STEP_SHARE["centre to fringe"],
-                                       "refining over the clip": STEP_SHARE["refine"]
-                                       if options.refine else 0.0})
-    xy = np.asarray(tracks.xy, dtype=np.float64)
-    check_key_triangle(xy[0, KEY_INDEX], int(tracks.frames[0]))
-    confidence = np.clip(np.asarray(tracks.confidence, dtype=np.float64), 0.0, 1.0)
-    if options.torso_repair:
-        xy = repair_torso(xy, confidence)
-    principal_point = camera.principal_point_px(tracks.image_size)
-    focal_info = {"focal_px": focal_px, "source": "given"}
-    if focal_px is None:
-        step = "estimating the focal length"
-        report(step)
-        focal_px, focal_info = estimate_focal(
-            xy, confidence, principal_point, tracks.image_size, height_m=height_m,
-            options=options, fps=tracks.fps, frame_numbers=tracks.frames,
-            progress=lambda done, total: report(step, done, total))
-    report("bone lengths")
-    # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
-    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
-    table = table_lengths(height_m)
-    lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
-                                 height_m, options=options,
-                                 noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
-                                 fps=tracks.fps)
-               if options.clip_lengths else table)
-    report("centre to fringe")
-    cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None
-    xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,
-                             options=options, frame_numbers=tracks.frames, fps=tracks.fps,
-                             cue=cue)
-    check_in_front(xyz, tracks.frames)
-    if options.refine:
-        step = "refining over the clip"
-        report(step)
-        refine_cue = None
-        if cue is not None and options.refine_model_depth:
-            key = xyz[:, [JOINT_INDEX[j] for j in KEY_TRIANGLE]]
-            refine_cue = (cue.depth * model_depth.frame_reflection(cue.torso, key)[:, None],
-                          cue.weight, key[:, 2] / np.linalg.norm(key[:, 2], axis=1,
-                                                                 keepdims=True))
-        xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
-                                   height_m=height_m, free_lengths=options.refine_lengths,
-                                   max_evaluations=options.refine_max_evaluations,
-                                   fps=tracks.fps, knee_hinge=options.refine_knee_hinge,
-                                   cue=refine_cue,
-                                   progress=lambda done, total: report(step, done, total))
-        check_in_front(xyz, tracks.frames)
-    extra = {"world": world_frame(xyz, height_m=height_m),
-             "bone_lengths": {name: round(float(lengths[name]), 5) for name, _h, _t in BONES},
-             "shoulder_width_m": round(float(lengths["shoulder_width"]), 5),
-             "focal": focal_info}
-    report.done()
-    return Skeleton3D(frames=np.asarray(tracks.frames, dtype=np.int64), xyz=xyz,
-                      focal_px=float(focal_px), principal_point=principal_point, extra=extra)
