@@ -72,8 +72,8 @@ def agreeing_legs(lengths, table):
 
     A person's legs are equal; a knee or ankle track drifting along the leg lengthens one
     side's bound, often both (the bound is an upper quantile), and the stature's scale then
-    shrinks the whole body and puts it too close (run-side's chest at 0.88 of its depth from our
-    tracks). Tracks that agree (the bench's ground truth 2D: within 1-4 %) keep their lengths."""
+    shrinks the whole body and puts it too close. Tracks whose two sides agree (as clean 2D
+    does, within a few per cent) keep their lengths."""
     trunk = (sum(lengths[name] for name in TRUNK_BONES)
              / sum(table[name] for name in TRUNK_BONES))
     out = {}
@@ -243,7 +243,7 @@ def length_jitter_px(xy, *, leg_cap=True):
     most the clip's median over all joints. The residual about a 2-frame smoothing counts a
     limb's own swing as jitter; the legs' swing (a runner's shins and feet, the fastest and
     most abruptly turning tracks of a gait) would otherwise lift their bounds by several pixels
-    and shorten the legs against the body (docs/reconstruction.md, round 3)."""
+    and shorten the legs against the body (docs/history.md)."""
     noise = track_noise_px(xy)
     if leg_cap:
         legs = [JOINT_INDEX[name] for name in LEG_JOINTS]

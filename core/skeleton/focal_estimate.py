@@ -9,10 +9,9 @@ Under a wrong focal length the reconstruction is stretched or squashed in depth,
 turn towards or away from the camera cannot keep one length while reprojecting onto their
 tracks. Each candidate focal length (a geometric grid over ``SolveOptions.focal_range_px``
 times the image's larger side) is scored by how far the refined bones stray from one length
-over the clip (the refinement's bone-length residuals, on a subsample of the clip; the issue's
-"focal length under which the bone lengths stay most constant"). On synthetic walks at 3-4 m
-the reprojection part of the refinement's cost pulls the minimum 10-40 % long; the bone part
-alone does not. The cost curve is a broad valley overlaid with jumps
+over the clip (the refinement's bone-length residuals, on a subsample of the clip: the focal
+length under which the bone lengths stay most constant). On synthetic walks the reprojection
+part of the refinement's cost pulls the minimum long; the bone part alone does not. The cost curve is a broad valley overlaid with jumps
 where a limb's near/far choice flips between neighbouring candidates, so its minimum is read
 from a parabola fitted by least squares to log cost over log focal on the whole grid (not from
 the best candidate and its two neighbours, which follows the jumps). When that parabola does
@@ -23,7 +22,8 @@ to tell; then a 50 mm lens on a 36 mm sensor is assumed and the result says so
 Why it is weak: a tree of bones with known lengths fits any single frame exactly under any
 focal length (each joint is a ray-sphere intersection), and under weak perspective f and the
 distance trade off exactly; only the body's depth relief against its distance (perspective)
-and the refinement's priors tell f. See docs/reconstruction.md for the measured accuracy.
+and the refinement's priors tell f. docs/reconstruction.md gives its limits, docs/history.md
+what was measured.
 """
 
 import dataclasses
@@ -40,11 +40,10 @@ FALLBACK_SENSOR_MM = 36.0
 # the refinement's residual evaluations per candidate (fewer than a solve's: 13 candidates)
 REFINE_EVALUATIONS = 30
 # The candidates are scored without the solve's in-plane choice, which trades bone length for
-# stability and flattens the bone-length cue, and with soft_l1 on every residual (measured on
-# the synthetic walks of docs/reconstruction.md, median |error| 14 %; with the in-plane choice
-# 25 %, with the solve's Cauchy loss on the reprojection 16 %), and with each joint's own
-# jitter (core.skeleton.bone_lengths.track_noise_px, not the solve's leg jitter cap: with it the first
-# of those walks came out 16 % long instead of within 15 %, tests/test_reconstruct.py).
+# stability and flattens the bone-length cue, and with soft_l1 on every residual, and with each
+# joint's own jitter (core.skeleton.bone_lengths.track_noise_px, not the solve's leg jitter cap):
+# on synthetic walks the in-plane choice, the solve's Cauchy loss and the leg cap each made the
+# estimate worse (tests/test_reconstruct.py holds one such walk).
 REFINE_LOSS = "soft_l1"
 
 
@@ -56,8 +55,8 @@ def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, 
     from .reconstruct import reconstruct_joints
     from .refine import ClipProblem, refine_clip
 
-    # without the in-plane choice (docs/reconstruction.md, Method 7) and the torso pose (13
-    # candidates' worth of torso fits; the bench's focal estimates came out the same or better)
+    # without the in-plane choice (see REFINE_LOSS) and the torso pose (13 candidates' worth of
+    # torso fits, and the focal estimates came out no worse without it)
     options = dataclasses.replace(options, in_plane_choice=False, torso_pose=False)
     table = table_lengths(height_m)
     lengths = clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m,

@@ -49,8 +49,8 @@ MIN_DEPTH_M = 0.1
 # capped inexact step keeps a 300-frame clip within seconds
 LSMR_ITERATIONS = 20
 # the knee hinge's scale (sine out of the hinge plane, about 17 degrees): the depth choice's hard
-# limit (core.skeleton.reconstruct.KNEE_HINGE_TWIST, 30 degrees) made soft; measured 2026-12-15 (docs/
-# reconstruction.md, round 6), 0.2 and 0.5 were no better
+# limit (core.skeleton.reconstruct.KNEE_HINGE_TWIST, 30 degrees) made soft; tighter and looser
+# scales were no better on the bench (docs/history.md)
 SIGMA_KNEE_HINGE = 0.3
 # the model depth prior's scale (relative depth, d . r / |d|)
 SIGMA_MODEL_DEPTH = 0.5

@@ -7,8 +7,8 @@
         body's (left, up, forwards) on every frame from the torso's chosen poses
 
 The paper's key triangle (shoulders, chest; core.skeleton.key_triangle) is a three-point pose: a few
-pixels on one shoulder of a 20-50 px triangle turn it by tens of degrees (docs/reconstruction.md,
-round 4). Here a rigid torso of seven points (shoulders, chest, neck, pelvis, hips) is fitted to
+pixels on one shoulder of a 20-50 px triangle turn it by tens of degrees (docs/history.md).
+Here a rigid torso of seven points (shoulders, chest, neck, pelvis, hips) is fitted to
 each frame by its reprojection error, each point weighted by its track confidence and by a
 Cauchy weight at CAUCHY_SHARE of the image torso, so that one point off its place stops
 pulling. The torso is near planar (the body frame's X-Z plane), so a frame has two poses that

@@ -4,8 +4,8 @@
     repair_torso(xy, confidence) -> (F, 16, 2) px, those points predicted from their neighbours
 
 The key triangle (shoulders, chest) is a three-point pose: one shoulder the tracker lost turns
-the whole body (docs/reconstruction.md, round 4: on the bench's cmu-walk a drifted right
-shoulder turns every P3P candidate upside down from frame 40 on). A torso point is taken as lost
+the whole body (a shoulder drifted below the chest turns every P3P candidate upside down, so
+no choice over the clip can be right; docs/history.md). A torso point is taken as lost
 when it lies further from its torso neighbour than OUTLIER_RATIO times that distance's median
 over the clip, when its track has no confidence (under UNKNOWN_CONFIDENCE: a track made
 outside vidmocap or edited by hand that marks the point unknown), or when it is the less

@@ -1,4 +1,4 @@
-"""The focal length from a figure walking upright on a level floor (issue 3).
+"""The focal length from a figure walking upright on a level floor.
 
 The classical "walking human as a vertical reference" cue (Lv, Zhao & Nevatia, "Camera
 calibration from video of a walking human", PAMI 2006; Krahnstoever & Mendonca, "Bayesian
@@ -16,10 +16,10 @@ n . X = -1 and its head top predicted s above it:
     X_head = X_foot + s (n + LEAN * travel / sqrt(|travel|^2 + TRAVEL_SPEED_MPS^2)),
 
 travel: the floor velocity of X_foot (m/s, smoothed over TRAVEL_SMOOTH_S). A walker's head
-top leads the mid-ankles along the direction of travel: 12 cm of 1.42 m on the bench's walk
-mocap, 13 of 1.46 on cmu-walk's, 9 of 1.6 on core.sample's walker (LEAN = 0.07 +- 0.02
-covers them). Without it the walk's focal comes out 27 % short even from its true 3D, and it
-cannot be fitted instead: for a straight walk any focal explains the segments with some lean.
+top leads the mid-ankles along the direction of travel by a few per cent of its height (in
+motion-capture walks and core.sample's walker; LEAN = 0.07 +- 0.02 covers them). Without it
+the focal comes out well short even from true 3D, and it cannot be fitted instead: for a
+straight walk any focal explains the segments with some lean.
 Heads and feet are averaged over STRIDE_SMOOTH_S first (the lead swings with the gait). The
 head's miss is scored as a share of the frame's head-to-foot length (Cauchy loss: bent and
 leaning frames are outliers) and minimised by scipy's least squares from a few starts. No
@@ -60,8 +60,8 @@ MAX_FIT_FRAMES = 100
 # TRAVEL_SMOOTH_S s, fading out below TRAVEL_SPEED_MPS
 LEAN = 0.07
 LEAN_SD = 0.02
-# the lean is a walker's: a faster figure (median floor speed, m/s) is refused (synthetic runs
-# at 2.2-3 m/s came out -17 % to +37 % with spreads under 0.12)
+# the lean is a walker's: a faster figure (median floor speed, m/s) is refused (on synthetic
+# runs the focal came out wrong by tens of per cent while its spread stayed small)
 MAX_WALK_SPEED_MPS = 2.0
 TRAVEL_SMOOTH_S = 0.3
 TRAVEL_SPEED_MPS = 0.2
@@ -72,7 +72,7 @@ MAX_ROLL_RAD = np.radians(20.0)
 MIN_TILT_DEG = 2.0
 JACKKNIFE_BLOCKS = 5
 # refusals: a focal within BOUND_MARGIN (log f) of the range's ends, or a spread beyond
-# MAX_LOG_SPREAD (log f, ~ relative error; on 80 random synthetic walks, docs/reconstruction.md)
+# MAX_LOG_SPREAD (log f, ~ relative error; set on random synthetic walks, docs/history.md)
 BOUND_MARGIN = 0.05
 MAX_LOG_SPREAD = 0.12
 

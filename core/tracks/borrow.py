@@ -6,19 +6,17 @@ length and stretched to the block's rows, and the length prior's reference is th
 length (``tracker.TrackerOptions.reference_length_weight``). A shin pointing at or away from the
 camera on the marked frame (the knee bent in a stride) is marked a fraction of its length: its
 template is then a stretched foot and the prior keeps the block short while the shin swings
-back to its full image length a few frames later (cmu-walk: marked 0.27 of the anatomical
-length, over the clip a median of 0.99 of it; docs/tracker.md, "Far limbs").
+back to its full image length a few frames later (docs/tracker.md, "Beyond the paper").
 
 Clothing is left/right symmetric, so when one shin's marked length is under ``below`` x its
-anatomical length (the rest-pose bone times the body's image scale, ``track_plan``) and the
+anatomical length (the rest-pose bone times the body's image scale, ``plan``) and the
 opposite shin's is at least ``SIBLING_AT_LEAST`` x its own, the foreshortened shin takes:
 - the opposite shin's frame-one template as its own frame-one and adapted template (the same
-  block shape: both shins share their part's sizes; not mirrored: measured, the mirrored block
-  held the bench's foreshortened shin less well);
+  block shape: both shins share their part's sizes; not mirrored: on the bench the mirrored
+  block held a foreshortened shin less well);
 - the opposite shin's marked length over anatomical length as its length prior's reference.
-Forearms are left out: the bench's one strongly foreshortened forearm (cmu-walk, 0.36) stays
-pointing at the camera for eight frames, and the longer reference pulled its block away from
-the hand (measured in docs/tracker.md, "round 6").
+Forearms are left out: a forearm can stay pointing at the camera for many frames, and the
+longer reference then pulls its block away from the hand (docs/history.md).
 """
 
 SHINS = ("ankle_l", "ankle_r")

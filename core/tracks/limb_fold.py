@@ -4,7 +4,7 @@ Beyond the paper. The tracker places one block per part per frame; where a limb 
 from end to end (a leg in jeans), the lower block can fold back onto the upper one (the shin
 lying on the thigh, the ankle found at the crotch), match it as well as its own place and
 never come back. The angle at the middle joint between the two blocks (knee: shin against
-thigh) below a limit (``track_plan.Part.min_fold_deg``) is penalised, hinged on the cosine,
+thigh) below a limit (``plan.Part.min_fold_deg``) is penalised, hinged on the cosine,
 and added to a candidate's D like the tracker's other priors.
 
 Points are image pixels, (K, 2) float64 for K candidates.

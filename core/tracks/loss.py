@@ -3,14 +3,13 @@
 The tracker adapts on the similarity ratio S / S_typical (S_typical the median S of the part's
 last reliable matches). As a reported confidence that ratio ratchets: once a part's D drifts
 above its early level, S_typical stops updating and the part reads "unreliable" for the rest of
-the clip where it is right (wave's shoulders, 97-99 % of their frames, all within 0.2 torso),
-while a block that slid onto a wrong, similar-looking place keeps a high ratio (cmu-walk's
-right ankle, lost at 0.9). ``LossDetector`` scores each part on evidence that does not ratchet
+the clip where it is right, while a block that slid onto a wrong, similar-looking place keeps a
+high ratio. ``LossDetector`` scores each part on evidence that does not ratchet
 and passes it down the chain:
 
     flow_c  = clip(1 - max(g - slack, 0) / span, 0, 1)
         g: the gap between the block match's tip and the tip carried by the optical flow
-        (``track_flow``, the tracker's second measurement), in part lengths (0 without flow);
+        (``flow``, the tracker's second measurement), in part lengths (0 without flow);
     level_c = clip(D_start / D, 0, 1) ** level_power
         D: this frame's match cost (equation 4's 1 / S, without the priors); D_start: the
         median D of the part's first ``start_frames`` matches;
@@ -19,8 +18,8 @@ and passes it down the chain:
 
 A joint cannot be held better than the joint its block hangs from. The tracker interpolates the
 short runs it scores low (section 3.2, ``TrackingRun.held``); the tracks' ``confidence`` stays
-the ratio, on which the 3D solve was tuned. Measured as a classifier on the five bench clips
-(``benchmarks/loss_detector.py``; docs/tracker.md, "Measured, round 5").
+the ratio, on which the 3D solve was tuned. Measured as a classifier of lost joint-frames on
+the bench (``benchmarks/loss_detector.py``; docs/history.md).
 """
 
 import numpy as np

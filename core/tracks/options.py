@@ -1,7 +1,7 @@
 """Tunables of the 2D joint tracker (``core.tracks.tracker``): ``TrackerOptions``.
 
 Every field is generic (nothing is fitted to one clip by name); docs/tracker.md says what each
-addition buys and what was measured on which clips.
+addition does and why, docs/history.md what the measurements behind them showed.
 """
 
 from dataclasses import dataclass
@@ -19,10 +19,10 @@ class TrackerOptions:
     step_ratio: coarse ring step as a fraction of the part's anatomical length;
     min_rings: rings always walked before the stopping rule applies; final_step_px: finest step;
     refine_rings: rings walked at each finer step of the coarse-to-fine refinement;
-    search_scale: multiplies every part's search radius (``track_plan.Part.search_ratio``);
+    search_scale: multiplies every part's search radius (``plan.Part.search_ratio``);
     anchor_share: share of D measured against the first-frame template;
     foreground_weight: how much D grows (colour units) for a block wholly on background colours
-        (``track_colour.ForegroundModel``; 0 switches the model off);
+        (``colour.ForegroundModel``; 0 switches the model off);
     zero_mean_share: share of D measured on zero-mean colours (lighting changes);
     adapt_rate: linear-weighting rate of the colour model on reliable frames;
     prediction_weight, length_weight: prior costs (x the part's typical D) for the squared
@@ -41,10 +41,10 @@ class TrackerOptions:
         once the wrist / ankle below it is found;
     flow_share: how far (0..1) each anchored part's matched tip is moved towards its
         optical-flow measurement, the previous tip offset carried by the flow of the block
-        (``track_flow.BodyFlow``) and added to the tracked anchor; 0 switches the flow off;
+        (``flow.BodyFlow``) and added to the tracked anchor; 0 switches the flow off;
     flow_scale: the optical flow runs on grey frames downscaled by this factor;
     fold_weight: prior cost (x typical D) of a block folded flat onto its parent block, for
-        parts with a fold limit (``track_plan.Part.min_fold_deg``: the shins), squared hinge
+        parts with a fold limit (``plan.Part.min_fold_deg``: the shins), squared hinge
         below the limit (``limb_fold.fold_hinge``); 0 switches it off;
     rise_weight, rise_slack, rise_scale: prior cost (x typical D) of a shoulder or hip
         candidate whose height along the trunk (neck to pelvis, in trunk lengths) lies more
@@ -54,14 +54,14 @@ class TrackerOptions:
         part the tracker had lost moves to the keyframe's block (its appearance there);
     keyframe_lost_ratio: a keyed part counts as lost when the tracker's own tip was more than
         this many part lengths from the key;
-    loss_flow_slack, loss_flow_span: the loss detector's score (``track_loss.LossDetector``,
+    loss_flow_slack, loss_flow_span: the loss detector's score (``loss.LossDetector``,
         ``TrackingRun.held``) falls from 1 to 0 as the gap between a block match and its flow
         measurement grows from slack to slack + span part lengths;
     loss_start_frames, loss_level_power: it is also multiplied by (D_start / D) ** power,
         D_start the median match cost of the part's first ``loss_start_frames`` frames;
     borrow_shin_below: a shin marked shorter than this fraction of its anatomical length (the
         body's image scale) takes the opposite shin's frame-one template and marked length
-        ratio when that one is not foreshortened (``track_borrow``; 0: never).
+        ratio when that one is not foreshortened (``borrow``; 0: never).
     """
     presmooth_sigma: float = 1.5
     sample_spacing_px: float = 2.5

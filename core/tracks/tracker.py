@@ -1,6 +1,6 @@
 """The 2D joint tracker (section 3): frame-one markers in, 16 tracked joints per frame out.
 
-Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
+Per frame, top to bottom (head -> neck -> trunk -> limbs, ``plan.PARTS``):
 1. each part's constant-acceleration Kalman filter (equations 1-2, ``kalman.py``) predicts its
    tip; the head filter runs on head_top's image position, every other filter on the tip's
    offset from its anchor joint, so a child moves with its already tracked parent;
@@ -9,12 +9,12 @@ Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
    D = 1/S plus mild priors (distance to the prediction, change of length, length limits);
 3. the colour model adapts by linear weighting while the match is reliable; the first-frame
    template is kept beside the adapted one against drift;
-4. beyond the paper, optical flow (``track_flow.py``) carries each part's previous tip offset
+4. beyond the paper, optical flow (``flow.py``) carries each part's previous tip offset
    to the current frame, and the block match is moved ``flow_share`` of the way towards it
    before the parts below are searched (against the block sliding on weak texture).
 Reliability is the similarity S relative to the part's typical S (``confidence`` in [0, 1]):
 the colour model and the Kalman filter adapt on reliable matches. Whether a joint is still
-held is ``track_loss.LossDetector``'s (the block match against the optical flow and against
+held is ``loss.LossDetector``'s (the block match against the optical flow and against
 the part's early match cost, passed down the chain); runs of frames it scores below
 ``interpolate_below`` between held ones are linearly interpolated (section 3.2).
 
@@ -119,9 +119,9 @@ class TrackingRun:
     keyframes: {frame: {joint: (x, y)}} artist corrections; options: TrackerOptions.
     ``steps()`` yields (done, total) once per frame processed; ``result()`` returns a Tracks
     of every frame finished so far. ``held``: per finished frame, (16,) float64 in [0, 1], the
-    loss detector's score of each joint (``track_loss``; 1 on the marked frame and keyed
+    loss detector's score of each joint (``loss``; 1 on the marked frame and keyed
     joints); ``borrowed``: the shins that took the opposite shin's appearance on the marked
-    frame (``track_borrow``).
+    frame (``borrow``).
     """
 
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):

@@ -1,14 +1,13 @@
 """The rise limit: shoulders and hips keep their height along the trunk.
 
 Beyond the paper. A shoulder's block is short and hangs from the chest, a hip's from the pelvis;
-on a body that turns, the far shoulder's block can slide down the arm or the flank (the bench's
-cmu-walk: the right shoulder ends 1.7 torso lengths off, below the chest) and drag its arm with
-it. How far a shoulder sits below the neck (a hip below it, past the pelvis) along the trunk's
+on a body that turns, the far shoulder's block can slide down the arm or the flank, below the
+chest, and drag its arm with it. How far a shoulder sits below the neck (a hip below it, past the pelvis) along the trunk's
 axis, in trunk lengths, changes little from any side of the body, since both run along the
 body's up (the reconstruction's key-triangle shape rests on the same fact, core.skeleton.bone_lengths).
-On the bench's ground truth it stays within 0.12 of the marked frame's on every frame of walk,
-wave, run-side and cmu-walk but for cmu-walk's right hip (12 % of its frames, at most 0.21);
-the real goalkeeper's hand annotations move by up to 0.44 (shoulders) and 1.6 (hips). A candidate whose height along the trunk lies further than a slack from the marked frame's pays
+In the bench's motion-capture ground truth it stays within the default slack of the marked
+frame's on nearly every frame (docs/history.md). A candidate whose height along the trunk lies further than a slack
+from the marked frame's pays
 weight x (excess / scale)^2, times the part's typical D like the tracker's other priors
 (TrackerOptions.rise_weight, rise_slack, rise_scale). A keyframe that keys a shoulder or hip
 moves its reference to the keyed height.

@@ -10,7 +10,7 @@ The markers choose the person, the joint definitions and the sides; the model gi
 evidence that does not drift; the Kalman filter and the blocks carry the joints through frames
 where the model is unsure or not run; keyframes correct what is left. Per frame (``steps``):
 predict -> crop and run the model -> measure with the blocks -> fuse -> check the skeleton ->
-update, head -> trunk -> limbs. ``run.FusedRun`` strings them together; docs/tracker-fusion.md
+update, head -> trunk -> limbs. ``run.FusedRun`` strings them together; docs/tracker.md
 describes the whole.
 """
 
