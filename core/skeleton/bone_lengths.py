@@ -7,7 +7,7 @@
 
 The key triangle's shape from the image (key_triangle_shape), each bone's projection bound over
 the clip less the lift the tracks' jitter gives its quantile, left = right, scaled to the
-standing height (core.skeleton.reconstruct step 2; docs/reconstruction.md, Method 1).
+standing height (core.skeleton.reconstruct step 2; docs/reconstruction.md, "Method", step 1).
 """
 
 import numpy as np
@@ -110,8 +110,8 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
     confidence of the joints they use, so that a shoulder the tracker lost does not reshape
     the triangle. Frames whose own rise over spine is more than SHARE_TOLERANCE from the
     clip's median do not measure the width: that share is the same from any side, so such a
-    frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt doubled the
-    width of the built-in sample's triangle and put the body at 0.6 of its true depth).
+    frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt shrinks the
+    rise, widens the triangle and brings the whole body too near).
     """
     if confidence is None:
         confidence = np.ones(xy.shape[:2])
