@@ -7,7 +7,7 @@
 
 The key triangle's shape from the image (key_triangle_shape), each bone's projection bound over
 the clip less the lift the tracks' jitter gives its quantile, left = right, scaled to the
-standing height (core.skeleton.reconstruct step 2; docs/reconstruction.md, Method 1).
+standing height (core.skeleton.reconstruct step 2; docs/reconstruction.md, "Method", step 1).
 """
 
 import numpy as np
@@ -72,8 +72,8 @@ def agreeing_legs(lengths, table):
 
     A person's legs are equal; a knee or ankle track drifting along the leg lengthens one
     side's bound, often both (the bound is an upper quantile), and the stature's scale then
-    shrinks the whole body and puts it too close (run-side's chest at 0.88 of its depth from our
-    tracks). Tracks that agree (the bench's ground truth 2D: within 1-4 %) keep their lengths."""
+    shrinks the whole body and puts it too close. Tracks whose two sides agree (as clean 2D
+    does, within a few per cent) keep their lengths."""
     trunk = (sum(lengths[name] for name in TRUNK_BONES)
              / sum(table[name] for name in TRUNK_BONES))
     out = {}
@@ -110,8 +110,8 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
     confidence of the joints they use, so that a shoulder the tracker lost does not reshape
     the triangle. Frames whose own rise over spine is more than SHARE_TOLERANCE from the
     clip's median do not measure the width: that share is the same from any side, so such a
-    frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt doubled the
-    width of the built-in sample's triangle and put the body at 0.6 of its true depth).
+    frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt shrinks the
+    rise, widens the triangle and brings the whole body too near).
     """
     if confidence is None:
         confidence = np.ones(xy.shape[:2])
@@ -243,7 +243,7 @@ def length_jitter_px(xy, *, leg_cap=True):
     most the clip's median over all joints. The residual about a 2-frame smoothing counts a
     limb's own swing as jitter; the legs' swing (a runner's shins and feet, the fastest and
     most abruptly turning tracks of a gait) would otherwise lift their bounds by several pixels
-    and shorten the legs against the body (docs/reconstruction.md, round 3)."""
+    and shorten the legs against the body (docs/history.md)."""
     noise = track_noise_px(xy)
     if leg_cap:
         legs = [JOINT_INDEX[name] for name in LEG_JOINTS]
