@@ -91,16 +91,13 @@ def oracle_run_class(mode):
             super().__init__(source, markers, **kwargs)
             self.true_xy = true_xy
             self.true_scale = pixels_per_height(true_xy[0])
-            self.number = self.first
 
-        def _track(self, number, image):
-            self.number = number
-            super()._track(number, image)
-
-        def _working_image(self, image, xy):
-            work, offset = super()._working_image(image, xy)
+        def working_image(self, image, xy):
+            work, offset = super().working_image(image, xy)
             if mode != "colour" and work.shape[2] == 4:
-                mask = true_body_mask(work.shape[:2], self.true_xy[self.number - 1], offset,
+                # frames are tracked in order from ``first``: this image is the next one
+                number = self.first + len(self.frames)
+                mask = true_body_mask(work.shape[:2], self.true_xy[number - 1], offset,
                                       self.true_scale)
                 work[..., 3] = mask if mode == "replace" else np.minimum(work[..., 3], mask)
             return work, offset

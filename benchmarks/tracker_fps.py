@@ -44,9 +44,9 @@ def timed_run_class():
             super().__init__(*args, **kwargs)
             self.seconds = dict.fromkeys(STAGES, 0.0)
 
-        _working_image = timed(STAGES[0], TrackingRun._working_image)
-        _flow_offsets = timed(STAGES[1], TrackingRun._flow_offsets)
-        _measure = timed(STAGES[2], TrackingRun._measure)
+        working_image = timed(STAGES[0], TrackingRun.working_image)
+        flow_offsets = timed(STAGES[1], TrackingRun.flow_offsets)
+        measure = timed(STAGES[2], TrackingRun.measure)
 
     return TimedRun
 

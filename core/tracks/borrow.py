@@ -3,7 +3,7 @@ the paper).
 
 The tracker's frame-one template of a part is its block sampled over the marked anchor-to-tip
 length and stretched to the block's rows, and the length prior's reference is that marked
-length (``tracker.TrackerOptions.reference_length_weight``). A shin pointing at or away from the
+length (``tracker.REFERENCE_LENGTH_WEIGHT``). A shin pointing at or away from the
 camera on the marked frame (the knee bent in a stride) is marked a fraction of its length: its
 template is then a stretched foot and the prior keeps the block short while the shin swings
 back to its full image length a few frames later (cmu-walk: marked 0.27 of the anatomical

@@ -17,7 +17,8 @@ difference per sub-pixel, comparable between blocks of different sizes. Optional
 is computed on zero-mean colours (each block's mean colour removed), which survives changes of
 lighting.
 
-The free, anchored and middle-joint block searches walk figure 4's path (``search_path``).
+The free block search here and the anchored ones (``sibling_search``) walk figure 4's path
+(``search_path``).
 """
 
 import functools
@@ -294,45 +295,6 @@ def search_free_block(image, model, *, anchor, theta, length, width_per_length, 
 
     return ring_search(cost_fn, anchor, step=step, max_rings=max_rings, min_rings=min_rings,
                        final_step=final_step, refine_rings=refine_rings)
-
-
-def anchored_block_params(anchor, tips):
-    """theta (K,) and m (K,) of blocks from a fixed anchor (2,) to tip points (K, 2)."""
-    delta = np.asarray(tips, np.float64) - np.asarray(anchor, np.float64)[None]
-    return np.arctan2(delta[:, 1], delta[:, 0]), np.hypot(delta[:, 0], delta[:, 1])
-
-
-def search_middle_joint(image, upper, lower, *, anchor, joint, tip, upper_width, lower_width,
-                        step, max_rings, min_rings=1, final_step=0.25, refine_rings=2,
-                        extra_cost=None):
-    """Re-find a middle joint (elbow, knee) with both of its blocks: the upper block from
-    ``anchor`` to the joint and the lower block from the joint to the found ``tip``.
-
-    The cost of a candidate joint is D_upper + D_lower (a two-block morph match: both ends of
-    the lower bone are then solved together). upper, lower: BlockModel; widths in pixels;
-    extra_cost(points (K, 2), thetas (K,), lengths (K,)) -> (K,) priors on the upper block.
-    Returns SearchResult with point = the joint and extra = (theta, length) of the upper block.
-    """
-    anchor = np.asarray(anchor, np.float64).reshape(2)
-    tip = np.asarray(tip, np.float64).reshape(2)
-
-    def cost_fn(points, level):
-        th_up, ln_up = anchored_block_params(anchor, points)
-        ln_up = np.maximum(ln_up, 1e-3)
-        to_tip = tip[None] - points
-        th_lo = np.arctan2(to_tip[:, 1], to_tip[:, 0])
-        ln_lo = np.maximum(np.hypot(to_tip[:, 0], to_tip[:, 1]), 1e-3)
-        map_x, map_y = block_grids(np.broadcast_to(anchor, points.shape), th_up, ln_up,
-                                   upper_width, upper.shape)
-        cost = upper.difference(sample_blocks(image, map_x, map_y, upper.shape.rows))
-        map_x, map_y = block_grids(points, th_lo, ln_lo, lower_width, lower.shape)
-        cost = cost + lower.difference(sample_blocks(image, map_x, map_y, lower.shape.rows))
-        if extra_cost is not None:
-            cost = cost + extra_cost(points, th_up, ln_up)
-        return cost, np.stack([th_up, ln_up], axis=1)
-
-    return ring_search(cost_fn, joint, step=step, max_rings=max_rings, min_rings=min_rings,
-                       final_step=final_step, refine_rings=refine_rings, independent=True)
 
 
 def sibling_difference(models, samples, counts):

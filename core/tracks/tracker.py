@@ -1,6 +1,6 @@
 """The 2D joint tracker (section 3): frame-one markers in, 16 tracked joints per frame out.
 
-Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
+Per frame, top to bottom (head -> neck -> trunk -> limbs, ``plan.PARTS``):
 1. each part's constant-acceleration Kalman filter (equations 1-2, ``kalman.py``) predicts its
    tip; the head filter runs on head_top's image position, every other filter on the tip's
    offset from its anchor joint, so a child moves with its already tracked parent;
@@ -9,14 +9,14 @@ Per frame, top to bottom (head -> neck -> trunk -> limbs, ``track_plan.PARTS``):
    D = 1/S plus mild priors (distance to the prediction, change of length, length limits);
 3. the colour model adapts by linear weighting while the match is reliable; the first-frame
    template is kept beside the adapted one against drift;
-4. beyond the paper, optical flow (``track_flow.py``) carries each part's previous tip offset
+4. beyond the paper, optical flow (``flow.py``) carries each part's previous tip offset
    to the current frame, and the block match is moved ``flow_share`` of the way towards it
    before the parts below are searched (against the block sliding on weak texture).
 Reliability is the similarity S relative to the part's typical S (``confidence`` in [0, 1]):
 the colour model and the Kalman filter adapt on reliable matches. Whether a joint is still
-held is ``track_loss.LossDetector``'s (the block match against the optical flow and against
+held is ``loss.LossDetector``'s (the block match against the optical flow and against
 the part's early match cost, passed down the chain); runs of frames it scores below
-``interpolate_below`` between held ones are linearly interpolated (section 3.2).
+``INTERPOLATE_BELOW`` between held ones are linearly interpolated (section 3.2).
 
 Artist corrections (keyframes, any subset of joints on later frames) are honoured: on a
 keyframe the keyed joints are fixed and their children are tracked from them, the tracker's
@@ -33,6 +33,8 @@ tracker with the learned landmark model ("on", the default; ``core.tracks.fusion
 
 import statistics
 from collections import deque
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,8 +42,7 @@ from ..errors import VidmocapError
 from ..io.formats import Tracks
 from .kalman import ConstantAccelerationKalman
 from .limb_fold import fold_hinge
-from .morph_block import (BlockModel, BlockShape, sample_block, search_free_block,
-                          search_middle_joint)
+from .morph_block import BlockModel, BlockShape, sample_block, search_free_block
 from .sibling_search import AnchoredSearch, search_anchored_blocks
 from ..body import JOINT_INDEX, JOINTS
 from .borrow import borrow_foreshortened_shins
@@ -59,7 +60,55 @@ HEAD_TOP = JOINT_INDEX["head_top"]
 NECK = JOINT_INDEX["neck"]
 CHEST = JOINT_INDEX["chest"]
 PELVIS = JOINT_INDEX["pelvis"]
-MIDDLE_JOINTS = tuple(JOINT_INDEX[n] for n in ("elbow_l", "elbow_r", "knee_l", "knee_r"))
+# joints that ride on the trunk: predicted at their last place in the trunk's own frame (neck to
+# pelvis), not by their Kalman filter, so they follow the trunk's turn and lean
+CARRIED_BY_TRUNK = tuple(JOINT_INDEX[n] for n in ("shoulder_l", "shoulder_r", "hip_l", "hip_r"))
+
+# The tracker's fixed tunables (generic; docs/tracker.md gives what was measured around them).
+# the working image's Gaussian blur, px: against sensor noise; less tracked worse, more no better
+PRESMOOTH_SIGMA = 1.5
+# one block sample per this many px of the frame-one block: finer sampling measured no better
+SAMPLE_SPACING_PX = 2.5
+# caps on a block's sample grid, rows along / columns across its middle line: bounds the cost
+MAX_ROWS, MAX_COLS = 16, 8
+# the coarse ring step of figure 4's search, as a fraction of the part's anatomical length
+STEP_RATIO = 0.12
+# rings always walked before the paper's stopping rule applies (a first ring can tie by chance)
+MIN_RINGS = 2
+# multiplies every part's search radius (plan.Part.search_ratio); wider searches measured no better
+SEARCH_SCALE = 1.0
+# the coarse-to-fine refinement halves the step down to this, px; 1 px measured worse
+FINAL_STEP_PX = 0.5
+# rings walked at each finer step of the refinement (the best point moves by under a step)
+REFINE_RINGS = 1
+# share of D against the first-frame template (the rest against the adapted one): drift anchor
+ANCHOR_SHARE = 0.5
+# share of D on zero-mean colours (each block's mean removed): survives lighting changes
+ZERO_MEAN_SHARE = 0.3
+# linear-weighting rate of the colour model on reliable frames; faster rates drifted more
+ADAPT_RATE = 0.1
+# prior costs (x the part's typical D): squared distance to the prediction and squared change
+# of length, both over the part's length; smaller weights measured no better
+PREDICTION_WEIGHT = 0.5
+LENGTH_WEIGHT = 1.0
+# prior cost (x typical D) of the squared log ratio of the length to the marked frame's length
+# (times the body's scale): stops a joint sliding along a weakly textured limb
+REFERENCE_LENGTH_WEIGHT = 2.0
+# acceleration and measurement noise variances of equations 1-2 (px^2, per frame): a smaller or
+# larger q measured worse
+KALMAN_Q, KALMAN_R = 0.5, 1.0
+# an unreliable match updates its Kalman filter with this many times R (trusted far less)
+UNRELIABLE_R_FACTOR = 100.0
+# a match is reliable (the colour model and the Kalman filter adapt to it) at S >= this x the
+# part's typical S
+RELIABLE_RATIO = 0.6
+# D taken as the typical D of a part before it has a reliable match (colour units)
+TYPICAL_D_START = 15.0
+# runs of frames the loss detector scores below this are interpolated (section 3.2)
+INTERPOLATE_BELOW = 0.3
+# a keyed part counts as lost (its frame-one template then moves to the key's block) when the
+# tracker's own tip was more than this many part lengths from the key
+KEYFRAME_LOST_RATIO = 0.5
 
 
 class _PartState:
@@ -69,6 +118,9 @@ class _PartState:
         self.part = part
         self.tip = JOINT_INDEX[part.tip]
         self.anchor = JOINT_INDEX[part.anchor]
+        # the head block (head_top to the neck): its filter runs on head_top's image position,
+        # and unless head_top is keyed its block is free (head_top searched with it)
+        self.is_head = self.anchor == HEAD_TOP
         self.length_px = length_px          # anatomical length on the marked frame, px
         self.width_px = width_px            # block width on the marked frame, px
         self.model = model
@@ -81,6 +133,51 @@ class _PartState:
 
     def typical(self, fallback):
         return self.typical_d if self.typical_d is not None else fallback
+
+
+class Block(NamedTuple):
+    """A part's block as found on a frame: theta, the angle of its middle line (radians, image
+    axes), its length m and width n (px), from the anchor joint to the tip joint."""
+    theta: float
+    length: float
+    width: float
+
+
+@dataclass
+class Measurement:
+    """One frame tracked top to bottom (``TrackingRun.measure``).
+
+    xy: (16, 2) float64 frame pixels; d: (16,) float64 D of each part's match at its tip joint
+    (nan for the placed head_top and chest, inf without an admissible candidate); blocks:
+    {tip: Block}; flow_gap: (16,) float64 the gap between each match and its flow measurement
+    in part lengths (nan without one).
+    """
+    xy: np.ndarray
+    d: np.ndarray
+    blocks: dict
+    flow_gap: np.ndarray
+
+    @classmethod
+    def empty(cls):
+        n = len(JOINTS)
+        return cls(xy=np.full((n, 2), np.nan), d=np.full(n, np.nan), blocks={},
+                   flow_gap=np.full(n, np.nan))
+
+
+@dataclass
+class _PlannedSearch:
+    """One part's search on one frame, set up before its stage's searches run together.
+
+    state: the part's _PartState; width: block width n (px), or None where it follows the
+    length; prior: the priors' cost function (``TrackingRun._prior``), added to D in the
+    search and taken off again after it; search: the AnchoredSearch of an anchored block, or
+    free_head: the free head block's SearchResult (searched at once, it has no siblings).
+    """
+    state: object
+    width: object
+    prior: object
+    search: object = None
+    free_head: object = None
 
 
 def marker_precision(xy, image_size):
@@ -119,9 +216,13 @@ class TrackingRun:
     keyframes: {frame: {joint: (x, y)}} artist corrections; options: TrackerOptions.
     ``steps()`` yields (done, total) once per frame processed; ``result()`` returns a Tracks
     of every frame finished so far. ``held``: per finished frame, (16,) float64 in [0, 1], the
-    loss detector's score of each joint (``track_loss``; 1 on the marked frame and keyed
+    loss detector's score of each joint (``loss``; 1 on the marked frame and keyed
     joints); ``borrowed``: the shins that took the opposite shin's appearance on the marked
-    frame (``track_borrow``).
+    frame (``borrow``).
+
+    A frame's three stages are public so that a benchmark can time or replace one (a subclass
+    overriding it): ``working_image`` (the crop searched), ``flow_offsets`` (the flow's
+    measurements) and ``measure`` (the block searches, a Measurement).
     """
 
     def __init__(self, source, markers, *, first=None, last=None, keyframes=None, options=None):
@@ -145,10 +246,9 @@ class TrackingRun:
     # -- set-up on the marked frame ----------------------------------------------------------
 
     def _shape_for(self, part, length_px, width_px):
-        o = self.options
-        rows = int(np.clip(round((1.0 + part.extension) * length_px / o.sample_spacing_px), 6,
-                           o.max_rows))
-        cols = int(np.clip(round(width_px / o.sample_spacing_px), 3, o.max_cols))
+        rows = int(np.clip(round((1.0 + part.extension) * length_px / SAMPLE_SPACING_PX), 6,
+                           MAX_ROWS))
+        cols = int(np.clip(round(width_px / SAMPLE_SPACING_PX), 3, MAX_COLS))
         return BlockShape(rows=rows, cols=cols, extension=part.extension,
                           centre_weight=part.centre_weight, margin_weight=part.margin_weight)
 
@@ -159,8 +259,8 @@ class TrackingRun:
         self.foreground = None
         if o.foreground_weight > 0:
             self.foreground = marked_foreground(image, xy, self.px_per_height,
-                                                o.presmooth_sigma)
-        work, offset = self._working_image(image, xy)
+                                                PRESMOOTH_SIGMA)
+        work, offset = self.working_image(image, xy)
         self.flow = None
         if o.flow_share > 0:
             self.flow = BodyFlow(scale=o.flow_scale)
@@ -184,11 +284,11 @@ class TrackingRun:
             theta = float(np.arctan2(*(xy[tip] - xy[anchor])[::-1]))
             template = sample_block(work, xy[anchor] - offset, theta, max(marked, 1.0), width,
                                     shape)
-            model = BlockModel(shape, template, anchor_share=o.anchor_share,
-                               zero_mean_share=o.zero_mean_share,
+            model = BlockModel(shape, template, anchor_share=ANCHOR_SHARE,
+                               zero_mean_share=ZERO_MEAN_SHARE,
                                foreground_weight=o.foreground_weight)
             start = xy[anchor] if part.anchor == "head_top" else xy[tip] - xy[anchor]
-            kalman = ConstantAccelerationKalman(start, q=o.kalman_q, r=o.kalman_r, p0=o.kalman_r)
+            kalman = ConstantAccelerationKalman(start, q=KALMAN_Q, r=KALMAN_R, p0=KALMAN_R)
             state = _PartState(part, length, width, model, kalman)
             state.prev_length, state.prev_theta = max(marked, 1.0), theta
             state.marked_length = max(marked, 1.0)
@@ -198,9 +298,9 @@ class TrackingRun:
         keyed[list(self.keyframes.get(self.first, {}))] = True
         self._append(self.first, xy.copy(), np.ones(len(JOINTS)), np.ones(len(JOINTS)), keyed)
 
-    def _working_image(self, image, xy):
+    def working_image(self, image, xy):
         """The search's image around the body at xy and its offset (core.tracks.image)."""
-        return working_image(image, xy, self.foreground, self.options.presmooth_sigma)
+        return working_image(image, xy, self.foreground, PRESMOOTH_SIGMA)
 
     # -- one frame ---------------------------------------------------------------------------
 
@@ -208,7 +308,6 @@ class TrackingRun:
         """Extra cost of candidates: distance to the prediction, change of length, limits, and
         ``limit(points (K, 2)) -> (K,)`` (``_limit_cost``: a shin folding onto its thigh, a
         shoulder or hip off its height along the trunk)."""
-        o = self.options
         part = state.part
         lo = part.min_length * state.length_px * length_scale
         hi = part.max_length * state.length_px * length_scale
@@ -218,9 +317,9 @@ class TrackingRun:
         prev_length = state.prev_length
         # cost = typical (w_p |P - P_pred|^2 / L^2 + k (w_l (m - m_prev)^2 / L^2
         #                 + w_r log(m / m_ref)^2)),  L = the part's length, k its length_prior
-        c_pred = typical * o.prediction_weight / norm ** 2
-        c_len = typical * part.length_prior * o.length_weight / norm ** 2
-        c_ref = typical * part.length_prior * o.reference_length_weight
+        c_pred = typical * PREDICTION_WEIGHT / norm ** 2
+        c_len = typical * part.length_prior * LENGTH_WEIGHT / norm ** 2
+        c_ref = typical * part.length_prior * REFERENCE_LENGTH_WEIGHT
 
         def cost(points, thetas, lengths):
             d = points - pred
@@ -259,128 +358,111 @@ class TrackingRun:
             d, length = state.prev_length * unit(state.prev_theta), state.prev_length
         return anchor + d * (np.clip(length, lo * 1.05, hi * 0.95) / length)
 
-    def _measure(self, work, offset, predictions, scale, fixed, flow_offsets=None):
-        """Track one frame top to bottom; no state changes. Returns positions (16, 2) in frame
-        pixels, D (16,) of each part's match at its tip joint (nan for the placed head_top and
-        chest), each part's block geometry {tip: (theta, m, n)}, and the gap (16,) between each
-        match and its flow measurement in part lengths (nan without one). flow_offsets: None,
-        or {tip: (2,) pixels} the flow-measured tip offsets from the anchors
-        (``_flow_offsets``)."""
-        o = self.options
-        pos = np.full((len(JOINTS), 2), np.nan)
-        dvals = np.full(len(JOINTS), np.nan)
-        gaps = np.full(len(JOINTS), np.nan)
-        blocks = {}
-        priors = {}
+    def measure(self, work, offset, predictions, scale, fixed, flow_offsets=None):
+        """Track one frame top to bottom, stage by stage (``plan.STAGES``); no state changes.
+
+        work, offset: the working image (H, W, C) float32 and its corner (2,) in frame pixels
+        (``working_image``); predictions: per part (``parts``), the Kalman filter's (2,)
+        prediction (the head block's head_top, every other part's tip offset from its anchor);
+        scale: the body's image scale against the marked frame; fixed: {joint: (2,) px} the
+        keyed joints of this frame ({} for none); flow_offsets: None, or {tip: (2,) px} the
+        flow-measured tip offsets from the anchors (``flow_offsets``). Returns a Measurement.
+        """
+        frame = Measurement.empty()
         for stage in STAGES:
             # the parts of a stage hang from joints already found: their searches are set
             # up, run together (sibling_search), then finished one by one
-            planned, searches = [], []
-            for state, pred in ((self.parts[i], predictions[i]) for i in stage):
-                part = state.part
-                typical = state.typical(15.0)
-                step = max(1.0, o.step_ratio * state.length_px * scale)
-                radius = o.search_scale * part.search_ratio * state.length_px * scale
-                max_rings = int(np.ceil(radius / step))
-                width = (None if part.width_follows_length else state.width_px * scale)
-                walk = dict(step=step, max_rings=max_rings, min_rings=o.min_rings,
-                            final_step=o.final_step_px, refine_rings=o.refine_rings)
-                if state.anchor == HEAD_TOP and HEAD_TOP not in fixed:
-                    prior = self._prior(state, pred - offset, scale, typical)
-                    result = search_free_block(
-                        work, state.model, anchor=pred - offset, theta=state.prev_theta,
-                        length=state.prev_length, width_per_length=part.width_ratio,
-                        extra_cost=prior, **walk)
-                    planned.append((state, step, max_rings, width, prior, result))
-                    continue
-                anchor = (fixed[HEAD_TOP] if state.anchor == HEAD_TOP else pos[state.anchor])
-                if state.anchor == HEAD_TOP:
-                    pos[HEAD_TOP] = anchor
-                    tip_pred = anchor + state.prev_length * unit(state.prev_theta)
-                else:
-                    tip_pred = anchor + pred
-                if state.tip in (JOINT_INDEX["shoulder_l"], JOINT_INDEX["shoulder_r"],
-                                 JOINT_INDEX["hip_l"], JOINT_INDEX["hip_r"]):
-                    tip_pred = from_trunk(self._local_prev[state.tip],
-                                          trunk_frame(pos[NECK], pos[PELVIS]))
-                tip_pred = self._clamp_length(state, anchor, tip_pred, scale)
-                limit = self._limit_cost(state, anchor - offset, pos, offset)
-                prior = self._prior(state, tip_pred - offset, scale, typical, limit)
-                searches.append(AnchoredSearch(
-                    state.model, anchor=anchor - offset, tip=tip_pred - offset, width=width,
-                    width_per_length=part.width_ratio if width is None else None, walk=walk,
-                    extra_cost=prior))
-                planned.append((state, step, max_rings, width, prior, None))
-            found = iter(search_anchored_blocks(work, searches))
-            for state, step, max_rings, width, prior, result in planned:
-                if result is not None:      # the free head block
-                    theta, length = result.extra
-                    pos[HEAD_TOP] = result.point + offset
-                    pos[NECK] = pos[HEAD_TOP] + length * unit(theta)
-                else:
-                    result = next(found)
-                    theta, length = result.extra
-                    pos[state.tip] = result.point + offset
-                prior_cost = prior(result.point[None], np.array([theta]), np.array([length]))[0]
-                dvals[state.tip] = (result.cost - prior_cost if np.isfinite(result.cost)
-                                    else np.inf)
-                if flow_offsets is not None and state.anchor != HEAD_TOP:
-                    # the second measurement of the tip: its flow-carried offset from the anchor
-                    by_flow = pos[state.anchor] + flow_offsets[state.tip]
-                    gaps[state.tip] = (np.hypot(*(by_flow - pos[state.tip]))
-                                       / (state.length_px * scale))
-                    pos[state.tip] += self.options.flow_share * (by_flow - pos[state.tip])
-                pos[state.tip] = np.minimum(np.maximum(pos[state.tip], -0.5), self._limit)
-                pos[HEAD_TOP] = np.minimum(np.maximum(pos[HEAD_TOP], -0.5), self._limit)
-                if state.tip in fixed:
-                    pos[state.tip] = fixed[state.tip]
-                if state.tip == NECK and NECK in fixed:
-                    pos[NECK] = fixed[NECK]
-                a = pos[state.anchor]
-                delta = pos[state.tip] - a
-                theta = float(np.arctan2(delta[1], delta[0]))
-                length = max(float(np.hypot(*delta)), 1e-3)
-                w = length * state.part.width_ratio if width is None else width
-                blocks[state.tip] = (theta, length, w)
-                priors[state.tip] = (prior, step, max_rings, state)
-                mid = state.anchor
-                if (o.refine_middle_joints and mid in MIDDLE_JOINTS and mid not in fixed
-                        and state.tip not in fixed):
-                    self._refine_middle(work, offset, pos, blocks, priors, mid, state)
-                if state.tip == PELVIS:
-                    trunk = trunk_frame(pos[NECK], pos[PELVIS])
-                    pos[CHEST] = fixed.get(CHEST, from_trunk(self.chest_local, trunk))
-        return pos, dvals, blocks, gaps
+            planned = [self._plan_search(work, offset, self.parts[i], predictions[i], scale,
+                                         fixed, frame.xy) for i in stage]
+            anchored = iter(search_anchored_blocks(
+                work, [plan.search for plan in planned if plan.free_head is None]))
+            for plan in planned:
+                found = next(anchored) if plan.free_head is None else plan.free_head
+                self._finish_search(plan, found, offset, scale, fixed, flow_offsets, frame)
+        return frame
 
-    def _refine_middle(self, work, offset, pos, blocks, priors, mid, lower_state):
-        """Re-find an elbow or knee with its upper and lower blocks together
-        (``morph_block.search_middle_joint``); updates ``pos`` and ``blocks`` in place."""
-        o = self.options
-        prior, step, max_rings, upper_state = priors[mid]
-        upper_width = blocks[mid][2]
-        lower_width = blocks[lower_state.tip][2]
-        result = search_middle_joint(
-            work, upper_state.model, lower_state.model, anchor=pos[upper_state.anchor] - offset,
-            joint=pos[mid] - offset, tip=pos[lower_state.tip] - offset, upper_width=upper_width,
-            lower_width=lower_width, step=step, max_rings=max_rings, min_rings=o.min_rings,
-            final_step=o.final_step_px,
-                    refine_rings=o.refine_rings, extra_cost=prior)
-        if not np.isfinite(result.cost):
-            return
-        pos[mid] = np.clip(result.point + offset, -0.5, self._limit)
-        for tip, anchor, width in ((mid, upper_state.anchor, upper_width),
-                                   (lower_state.tip, mid, lower_width)):
-            delta = pos[tip] - pos[anchor]
-            blocks[tip] = (float(np.arctan2(delta[1], delta[0])),
-                           max(float(np.hypot(*delta)), 1e-3), width)
+    def _plan_search(self, work, offset, state, prediction, scale, fixed, xy):
+        """One part's search on this frame (``_PlannedSearch``); xy (16, 2) frame pixels holds
+        the joints found so far. The free head block is searched here at once; an anchored
+        block's search is returned to run with its siblings."""
+        part = state.part
+        typical = state.typical(TYPICAL_D_START)
+        step = max(1.0, STEP_RATIO * state.length_px * scale)
+        radius = SEARCH_SCALE * part.search_ratio * state.length_px * scale
+        walk = dict(step=step, max_rings=int(np.ceil(radius / step)), min_rings=MIN_RINGS,
+                    final_step=FINAL_STEP_PX, refine_rings=REFINE_RINGS)
+        width = None if part.width_follows_length else state.width_px * scale
+        if state.is_head and HEAD_TOP not in fixed:
+            # the free head block: head_top is searched too, around its own prediction
+            prior = self._prior(state, prediction - offset, scale, typical)
+            found = search_free_block(
+                work, state.model, anchor=prediction - offset, theta=state.prev_theta,
+                length=state.prev_length, width_per_length=part.width_ratio, extra_cost=prior,
+                **walk)
+            return _PlannedSearch(state, width, prior, free_head=found)
+        if state.is_head:
+            # a keyed head_top anchors the head block; the neck is predicted at the end of
+            # the previous frame's block from it
+            anchor = fixed[HEAD_TOP]
+            xy[HEAD_TOP] = anchor
+            tip = anchor + state.prev_length * unit(state.prev_theta)
+        else:
+            anchor = xy[state.anchor]
+            tip = anchor + prediction
+        if state.tip in CARRIED_BY_TRUNK:
+            tip = from_trunk(self._local_prev[state.tip], trunk_frame(xy[NECK], xy[PELVIS]))
+        tip = self._clamp_length(state, anchor, tip, scale)
+        limit = self._limit_cost(state, anchor - offset, xy, offset)
+        prior = self._prior(state, tip - offset, scale, typical, limit)
+        search = AnchoredSearch(
+            state.model, anchor=anchor - offset, tip=tip - offset, width=width,
+            width_per_length=part.width_ratio if width is None else None, walk=walk,
+            extra_cost=prior)
+        return _PlannedSearch(state, width, prior, search=search)
 
-    def _flow_offsets(self, image, work, offset, prev, scale):
+    def _finish_search(self, plan, found, offset, scale, fixed, flow_offsets, frame):
+        """Write one part's search result ``found`` (SearchResult) into ``frame`` (Measurement):
+        its tip (and for the free head block head_top), D, the flow gap, the block; the tip
+        moved towards its flow measurement, kept on the image, replaced by a key."""
+        state = plan.state
+        xy, tip = frame.xy, state.tip
+        theta, length = found.extra
+        if plan.free_head is not None:
+            # the head block's found anchor is head_top; the neck is its lower end
+            xy[HEAD_TOP] = found.point + offset
+            xy[NECK] = xy[HEAD_TOP] + length * unit(theta)
+        else:
+            xy[tip] = found.point + offset
+        # D of the match alone, without the priors
+        prior_cost = plan.prior(found.point[None], np.array([theta]), np.array([length]))[0]
+        frame.d[tip] = found.cost - prior_cost if np.isfinite(found.cost) else np.inf
+        if flow_offsets is not None and not state.is_head:
+            # the second measurement of the tip: its flow-carried offset from the anchor
+            by_flow = xy[state.anchor] + flow_offsets[tip]
+            frame.flow_gap[tip] = np.hypot(*(by_flow - xy[tip])) / (state.length_px * scale)
+            xy[tip] += self.options.flow_share * (by_flow - xy[tip])
+        xy[tip] = np.minimum(np.maximum(xy[tip], -0.5), self._limit)
+        if state.is_head:
+            xy[HEAD_TOP] = np.minimum(np.maximum(xy[HEAD_TOP], -0.5), self._limit)
+        if tip in fixed:
+            xy[tip] = fixed[tip]
+        delta = xy[tip] - xy[state.anchor]
+        length = max(float(np.hypot(*delta)), 1e-3)
+        frame.blocks[tip] = Block(theta=float(np.arctan2(delta[1], delta[0])), length=length,
+                                  width=length * state.part.width_ratio if plan.width is None
+                                  else plan.width)
+        if tip == PELVIS:
+            # the chest is placed, not searched: at its marked place in the trunk's frame
+            xy[CHEST] = fixed.get(CHEST, from_trunk(self.chest_local,
+                                                    trunk_frame(xy[NECK], xy[PELVIS])))
+
+    def flow_offsets(self, image, work, offset, prev, scale):
         """Each anchored part's tip offset from its anchor on the previous frame (prev: (16, 2)
         pixels), carried to this frame by the optical flow of the part's block: {tip: (2,)
         pixels}; None when the flow is off or has no field for this frame."""
         if self.flow is None or not self.flow.advance(image, crop_box(work, offset)):
             return None
-        parts = [state for state in self.parts if state.anchor != HEAD_TOP]
+        parts = [state for state in self.parts if not state.is_head]
         anchors = np.array([prev[state.anchor] for state in parts])
         tips = np.array([prev[state.tip] for state in parts])
         widths = [state.prev_length * state.part.width_ratio if state.part.width_follows_length
@@ -396,20 +478,20 @@ class TrackingRun:
     def _track(self, number, image):
         o = self.options
         prev = self.xy[-1]
-        work, offset = self._working_image(image, prev)
+        work, offset = self.working_image(image, prev)
         scale = self._body_scale(prev)
         prev_trunk = trunk_frame(prev[NECK], prev[PELVIS])
         self._local_prev = {j: to_trunk(prev[j], prev_trunk) for j in range(len(JOINTS))}
         predictions = self._predictions()
-        flow_offsets = self._flow_offsets(image, work, offset, prev, scale)
-        pos, dvals, blocks, gaps = self._measure(work, offset, predictions, scale, {},
-                                                 flow_offsets)
-        loss_d, loss_gaps = dvals, gaps
+        flow_offsets = self.flow_offsets(image, work, offset, prev, scale)
+        own = self.measure(work, offset, predictions, scale, {}, flow_offsets)
+        pos, dvals, blocks = own.xy, own.d, own.blocks
+        held_by = own          # what the loss detector scores: the keyed frame's, if keyed
         keyed = np.zeros(len(JOINTS), bool)
         fixed = self.keyframes.get(number)
         if fixed:
-            corrected, loss_d, blocks, loss_gaps = self._measure(
-                work, offset, predictions, scale, fixed, flow_offsets)
+            held_by = self.measure(work, offset, predictions, scale, fixed, flow_offsets)
+            corrected, blocks = held_by.xy, held_by.blocks
             self._spread_residual(corrected - pos)
             miss = np.hypot(*(corrected - pos).T)
             pos = corrected
@@ -421,13 +503,14 @@ class TrackingRun:
             d = dvals[j]
             typical = state.typical(d)
             conf[j] = float(np.clip(typical / max(d, 1e-6), 0.0, 1.0))
-            reliable = conf[j] >= o.reliable_ratio or keyed[j]
+            reliable = conf[j] >= RELIABLE_RATIO or keyed[j]
             anchor = pos[state.anchor]
-            measured = anchor if state.anchor == HEAD_TOP else pos[j] - anchor
-            if keyed[j] or (state.anchor == HEAD_TOP and keyed[HEAD_TOP]):
+            measured = anchor if state.is_head else pos[j] - anchor
+            if keyed[j] or (state.is_head and keyed[HEAD_TOP]):
                 state.kalman.reset(measured)
             else:
-                state.kalman.update(measured, r=None if reliable else 100.0 * o.kalman_r)
+                state.kalman.update(measured,
+                                    r=None if reliable else UNRELIABLE_R_FACTOR * KALMAN_R)
             theta, length, width = blocks[j]
             state.prev_theta, state.prev_length = theta, length
             if keyed[j] or reliable:
@@ -437,13 +520,14 @@ class TrackingRun:
                     self._take_keyed_appearance(state, sample, length, miss[j],
                                                 self._body_scale(pos))
                 else:
-                    state.model.adapt(sample, o.adapt_rate)
+                    state.model.adapt(sample, ADAPT_RATE)
                     state.recent_d.append(d)
                     state.typical_d = float(statistics.median(state.recent_d))
         conf[HEAD_TOP] = conf[NECK]
         conf[CHEST] = conf[PELVIS]
         conf[keyed] = 1.0
-        self._append(number, pos, conf, self.loss.update(loss_d, loss_gaps, keyed), keyed)
+        self._append(number, pos, conf, self.loss.update(held_by.d, held_by.flow_gap, keyed),
+                     keyed)
 
     def _take_keyed_appearance(self, state, sample, length, miss, keyed_scale):
         """A keyed part's block on its keyframe is authoritative.
@@ -458,7 +542,7 @@ class TrackingRun:
         against drift; the keyed frame may show it partly covered).
         """
         o = self.options
-        lost = miss > o.keyframe_lost_ratio * state.length_px * keyed_scale
+        lost = miss > KEYFRAME_LOST_RATIO * state.length_px * keyed_scale
         state.model.reset_adapted(sample, first_share=o.keyframe_template_share if lost else 0.0)
         state.marked_length = max(length / keyed_scale, 1.0)
 
@@ -498,14 +582,13 @@ class TrackingRun:
 
     def result(self):
         """Tracks of every frame finished so far (short runs the loss detector scores below
-        ``interpolate_below`` interpolated)."""
+        ``INTERPOLATE_BELOW`` interpolated)."""
         if not self.frames:
             raise VidmocapError("no frame has been tracked yet")
         xy = np.array(self.xy)
         conf = np.array(self.confidence)
-        if self.options.interpolate:
-            xy = interpolate_unreliable(xy, np.array(self.held), np.array(self.keyed),
-                                        self.options.interpolate_below, self.options.max_gap)
+        xy = interpolate_unreliable(xy, np.array(self.held), np.array(self.keyed),
+                                    INTERPOLATE_BELOW, self.options.max_gap)
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
 
