@@ -8,9 +8,9 @@ Detection, per foot, from the ankle path (the skeleton has no toes):
     height  h(f) = z(f) - z_local(f)           (z_local: the floor under the feet near f, the
                                                 low percentile of both ankles over 1.5 s)
     speed   v(f) = |d(x, y)/dt|                 (central differences of the path smoothed over
-                                                ``smooth_s`` seconds, metres per second)
+                                                ``SMOOTH_S`` seconds, metres per second)
     contact starts when h < h_enter and v < v_enter and ends when h > h_exit or v > v_exit
-(hysteresis: the exit thresholds are looser), contacts shorter than ``min_frames`` are
+(hysteresis: the exit thresholds are looser), contacts shorter than ``MIN_FRAMES`` are
 dropped, and each contact grows over the neighbouring frames that stay below h_exit and move
 less than v_exit towards it (smoothing lags at landing and lift-off). Thresholds are fractions
 of the leg length L (hip to knee to ankle), so they suit any body size. On a noisy solve,
@@ -21,7 +21,7 @@ the ankles above, is the 5th percentile of both ankles' heights unless given.
 
 Clean-up, per contact: the ankle is held at one anchor (the median of its path over the contact,
 never below z_floor, moved to a nearby point the leg reaches from every hip position of the
-contact), blended back to its own path over ``blend_s`` seconds either side; no ankle goes below
+contact), blended back to its own path over ``BLEND_S`` seconds either side; no ankle goes below
 z_floor on any frame. The knee then follows by two-bone inverse kinematics in the
 plane of hip, ankle and the original knee, so thigh and shin keep their lengths:
     a = (L1^2 - L2^2 + d^2) / (2 d),  r = sqrt(L1^2 - a^2),  knee = hip + a u + r n       (F1)
@@ -39,33 +39,43 @@ from ..body import JOINT_INDEX
 _LEGS = (("hip_l", "knee_l", "ankle_l"), ("hip_r", "knee_r", "ankle_r"))
 
 
-@dataclass
-class FootContactOptions:
-    """Tunables; heights are fractions of the leg length L, speeds are L per second, except
-    relative_speed_* (fractions of the other foot's speed), relative_noise_* (multiples of the
-    stance height's spread), relative_grow (a fraction of the clip's 90th-percentile ankle
-    speed) and relative_below_share (a share of the clip's frames); see detect_contacts."""
-    height_enter: float = 0.03
-    height_exit: float = 0.05
-    speed_enter: float = 0.30
-    speed_exit: float = 0.60
-    min_frames: int = 3
-    blend_s: float = 0.1
-    smooth_s: float = 0.1
-    floor_percentile: float = 5.0
-    floor_window_s: float = 1.5
-    relative_height_enter: float = 0.15
-    relative_height_exit: float = 0.20
-    relative_speed_enter: float = 0.4
-    relative_speed_exit: float = 0.6
-    relative_below_share: float = 0.15
-    relative_grow: float = 0.3
-    relative_noise_enter: float = 3.0
-    relative_noise_exit: float = 4.0
-    relative_lift_enter: float = 0.25
-    relative_lift_exit: float = 0.2
-    relative_gap_s: float = 0.1
-    min_s: float = 0.15
+# The fixed tunables of detection and clean-up. Heights are fractions of the leg length L and
+# speeds L per second, so they suit any body size.
+# the absolute test (clean motion): a contact starts below HEIGHT_ENTER L over the local floor
+# and SPEED_ENTER L/s, and lasts while within the looser exits (hysteresis: a planted ankle's
+# jitter does not break its contact)
+HEIGHT_ENTER, HEIGHT_EXIT = 0.03, 0.05
+SPEED_ENTER, SPEED_EXIT = 0.30, 0.60
+# contacts shorter than MIN_FRAMES frames or MIN_S seconds are dropped (a swing's slow turn is
+# not a stance)
+MIN_FRAMES = 3
+MIN_S = 0.15
+# the pinned ankle blends back into its own path over this many seconds either side (no jump)
+BLEND_S = 0.1
+# ankle speeds are taken on the path smoothed over this many seconds (against per-frame noise)
+SMOOTH_S = 0.1
+# the local floor: this percentile of both ankles' heights over a centred FLOOR_WINDOW_S window
+# (a solved floor drifts; the planted foot is the lowest nearby); over the whole clip it is also
+# z_floor, the height no ankle goes below
+FLOOR_PERCENTILE = 5.0
+FLOOR_WINDOW_S = 1.5
+# the relative test (a noisy solve) decides a foot the absolute test finds planted on less than
+# this share of the clip's frames
+RELATIVE_BELOW_SHARE = 0.15
+# its height limits: RELATIVE_NOISE_* x the stance height's spread sigma_h, held within
+# [HEIGHT_*, RELATIVE_HEIGHT_*] L (above the noise, never above a swing's height)
+RELATIVE_NOISE_ENTER, RELATIVE_NOISE_EXIT = 3.0, 4.0
+RELATIVE_HEIGHT_ENTER, RELATIVE_HEIGHT_EXIT = 0.15, 0.20
+# planted while slower than this share of the other foot's speed (in a walk or a run the
+# planted foot is the slower by far) ...
+RELATIVE_SPEED_ENTER, RELATIVE_SPEED_EXIT = 0.4, 0.6
+# ... or lower than the other foot by this many L (the other foot lifted)
+RELATIVE_LIFT_ENTER, RELATIVE_LIFT_EXIT = 0.25, 0.2
+# its contacts grow over neighbours slower than this share of the clip's 90th-percentile ankle
+# speed (the test starts late at landing and ends early at lift-off) ...
+RELATIVE_GROW = 0.3
+# ... and gaps of up to this many seconds within them close (noise breaks a stance into pieces)
+RELATIVE_GAP_S = 0.1
 
 
 @dataclass
@@ -137,72 +147,70 @@ def _hysteresis(low_enter, slow_enter, low_exit, slow_exit):
     return out
 
 
-def detect_contacts(ankles, fps, *, leg_length, options=None):
+def detect_contacts(ankles, fps, *, leg_length):
     """(F, 2) bool: True where the foot (ankle path (F, 2, 3), left and right) is planted.
 
     Heights h are measured from the floor under the feet (``local_floor``: a solved clip's
     floor drifts by tens of centimetres), speeds v are the smoothed horizontal speeds, L is
     the leg length. Each foot is first tested with absolute thresholds and hysteresis:
-        enter when h < height_enter L and v < speed_enter L/s, stay while
-        h <= height_exit L and v <= speed_exit L/s                           (clean motion)
-    A foot on which that finds under ``relative_below_share`` of the clip planted (a noisy
+        enter when h < HEIGHT_ENTER L and v < SPEED_ENTER L/s, stay while
+        h <= HEIGHT_EXIT L and v <= SPEED_EXIT L/s                           (clean motion)
+    A foot on which that finds under ``RELATIVE_BELOW_SHARE`` of the clip planted (a noisy
     solve: its planted ankle jitters and drifts at 0.3-1 m/s, so almost nothing passes) is
     decided by the relative test instead, which compares the two feet frame by frame (in a
     walk or a run the planted foot is the slower of the two by far, or the lower by far):
-        enter when h < h_r and (v < relative_speed_enter v_other
-                                or h_other - h > relative_lift_enter L),
-        stay while h <= h_r' and (v <= relative_speed_exit v_other
-                                  or h_other - h > relative_lift_exit L)
-    with h_r, h_r' = relative_noise_enter/exit sigma_h within [height_enter/exit,
-    relative_height_enter/exit] L, sigma_h the robust spread (1.4826 MAD) of the lower foot's
+        enter when h < h_r and (v < RELATIVE_SPEED_ENTER v_other
+                                or h_other - h > RELATIVE_LIFT_ENTER L),
+        stay while h <= h_r' and (v <= RELATIVE_SPEED_EXIT v_other
+                                  or h_other - h > RELATIVE_LIFT_EXIT L)
+    with h_r, h_r' = RELATIVE_NOISE_ENTER/EXIT sigma_h within [HEIGHT_ENTER/EXIT,
+    RELATIVE_HEIGHT_ENTER/EXIT] L, sigma_h the robust spread (1.4826 MAD) of the lower foot's
     height on the frames where it is also the slower by far. Its contacts then have short
     gaps closed and grow towards landing and lift-off (``_grow_relative``). Finally, on both
-    kinds, runs shorter than ``min_frames`` frames or ``min_s`` seconds are dropped and each
+    kinds, runs shorter than ``MIN_FRAMES`` frames or ``MIN_S`` seconds are dropped and each
     run grows over neighbours that stay low and slow.
     """
-    opts = options or FootContactOptions()
     n_frames = ankles.shape[0]
     contact = np.zeros((n_frames, 2), dtype=bool)
-    floor = local_floor(ankles, fps, window_s=opts.floor_window_s,
-                        percentile=opts.floor_percentile)
+    floor = local_floor(ankles, fps, window_s=FLOOR_WINDOW_S, percentile=FLOOR_PERCENTILE)
     heights = ankles[:, :, 2] - floor[:, None]
-    smooth = max(1, int(round(opts.smooth_s * fps)))
+    smooth = max(1, int(round(SMOOTH_S * fps)))
     speeds = np.stack([horizontal_speed(ankles[:, side], fps, smooth_frames=smooth)
                        for side in range(2)], axis=1)
-    h_enter, h_exit = opts.height_enter * leg_length, opts.height_exit * leg_length
-    v_enter, v_exit = opts.speed_enter * leg_length, opts.speed_exit * leg_length
+    h_enter, h_exit = HEIGHT_ENTER * leg_length, HEIGHT_EXIT * leg_length
+    v_enter, v_exit = SPEED_ENTER * leg_length, SPEED_EXIT * leg_length
     # the relative test's height limits h_r, h_r' follow the clip's noise sigma_h (measured
     # on stance frames only: the lower foot also the slower by far, not a flight)
     lower_side = heights.argmin(axis=1)
     frames = np.arange(n_frames)
     standing = (speeds[frames, lower_side]
-                < opts.relative_speed_enter * speeds[frames, 1 - lower_side])
+                < RELATIVE_SPEED_ENTER * speeds[frames, 1 - lower_side])
     lower = heights[frames, lower_side][standing] if standing.any() else heights.min(axis=1)
     sigma_h = 1.4826 * float(np.median(np.abs(lower - np.median(lower))))
-    hr_enter = float(np.clip(opts.relative_noise_enter * sigma_h, h_enter,
-                             opts.relative_height_enter * leg_length))
-    hr_exit = float(np.clip(opts.relative_noise_exit * sigma_h, h_exit,
-                            opts.relative_height_exit * leg_length))
-    min_frames = max(opts.min_frames, int(round(opts.min_s * fps)))
+    hr_enter = float(np.clip(RELATIVE_NOISE_ENTER * sigma_h, h_enter,
+                             RELATIVE_HEIGHT_ENTER * leg_length))
+    hr_exit = float(np.clip(RELATIVE_NOISE_EXIT * sigma_h, h_exit,
+                            RELATIVE_HEIGHT_EXIT * leg_length))
+    min_frames = max(MIN_FRAMES, int(round(MIN_S * fps)))
     relative = np.zeros(2, dtype=bool)
     for side in range(2):
         height, speed = heights[:, side], speeds[:, side]
         # (absolute): clean motion
         contact[:, side] = _hysteresis(height < h_enter, speed < v_enter,
                                        height <= h_exit, speed <= v_exit)
-        relative[side] = contact[:, side].mean() < opts.relative_below_share
+        relative[side] = contact[:, side].mean() < RELATIVE_BELOW_SHARE
         if relative[side]:
             # (relative): a noisy solve, on which the absolute test finds (almost) no stance
             other_speed, lift = speeds[:, 1 - side], heights[:, 1 - side] - height
             contact[:, side] = _hysteresis(
-                height < hr_enter, (speed < opts.relative_speed_enter * other_speed)
-                | (lift > opts.relative_lift_enter * leg_length),
-                height <= hr_exit, (speed <= opts.relative_speed_exit * other_speed)
-                | (lift > opts.relative_lift_exit * leg_length))
+                height < hr_enter, (speed < RELATIVE_SPEED_ENTER * other_speed)
+                | (lift > RELATIVE_LIFT_ENTER * leg_length),
+                height <= hr_exit, (speed <= RELATIVE_SPEED_EXIT * other_speed)
+                | (lift > RELATIVE_LIFT_EXIT * leg_length))
     if relative.any():
         _grow_relative(contact, relative, heights, speeds, hr_exit=hr_exit,
-                       grow_speed=opts.relative_grow * float(np.percentile(speeds, 90.0)),
-                       gap_frames=int(round(opts.relative_gap_s * fps)))
+                       grow_speed=RELATIVE_GROW * float(np.percentile(speeds, 90.0)),
+                       gap_frames=int(round(RELATIVE_GAP_S * fps)))
     for side in range(2):
         height = heights[:, side]
         for first, last in contact_runs(contact[:, side]):
@@ -213,7 +221,7 @@ def detect_contacts(ankles, fps, *, leg_length, options=None):
         step_speed = np.zeros(n_frames)   # |xy(f + 1) - xy(f)| fps
         step_speed[:-1] = np.linalg.norm(np.diff(ankles[:, side, :2], axis=0), axis=1) * fps
         low = height <= h_exit
-        slow = opts.speed_exit * leg_length
+        slow = SPEED_EXIT * leg_length
         for first, last in contact_runs(contact[:, side]):
             while first > 0 and low[first - 1] and step_speed[first - 1] <= slow \
                     and not contact[first - 1, side]:
@@ -322,12 +330,11 @@ def two_bone_ik(hips, knees, ankles, targets):
     return new_knees, new_ankles
 
 
-def clean_legs(hips, knees, ankles, fps, *, floor_z=None, options=None):
+def clean_legs(hips, knees, ankles, fps, *, floor_z=None):
     """Pin planted feet. hips, knees, ankles: (F, 2, 3) world metres, left then right.
 
     Returns FootContact (knees and ankles moved, hips unchanged).
     """
-    opts = options or FootContactOptions()
     hips, knees, ankles = (np.asarray(a, dtype=np.float64) for a in (hips, knees, ankles))
     if hips.ndim != 3 or hips.shape[1:] != (2, 3) or knees.shape != hips.shape \
             or ankles.shape != hips.shape:
@@ -338,9 +345,9 @@ def clean_legs(hips, knees, ankles, fps, *, floor_z=None, options=None):
         raise VidmocapError(f"foot contact: fps must be positive, not {fps}")
     leg = _leg_length(hips, knees, ankles)
     if floor_z is None:
-        floor_z = float(np.percentile(ankles[:, :, 2], opts.floor_percentile))
-    contact = detect_contacts(ankles, fps, leg_length=leg, options=opts)
-    blend_frames = int(round(opts.blend_s * fps))
+        floor_z = float(np.percentile(ankles[:, :, 2], FLOOR_PERCENTILE))
+    contact = detect_contacts(ankles, fps, leg_length=leg)
+    blend_frames = int(round(BLEND_S * fps))
     new_knees, new_ankles = knees.copy(), ankles.copy()
     for side in range(2):
         # the leg's reach, a hair short of straight so the knee keeps its bend direction
@@ -353,7 +360,7 @@ def clean_legs(hips, knees, ankles, fps, *, floor_z=None, options=None):
     return FootContact(knees=new_knees, ankles=new_ankles, contact=contact, floor_z=floor_z)
 
 
-def clean_foot_contact(joints, fps, *, floor_z=None, options=None):
+def clean_foot_contact(joints, fps, *, floor_z=None):
     """Pin planted feet of world joints (F, 16, 3), metres, Z up; returns FootContact whose
     ``joints`` is a cleaned copy (only knees and ankles differ)."""
     joints = np.asarray(joints, dtype=np.float64)
@@ -361,7 +368,7 @@ def clean_foot_contact(joints, fps, *, floor_z=None, options=None):
         raise VidmocapError(f"foot contact: joints must be (frames, 16, 3), not {joints.shape}")
     idx = np.array([[JOINT_INDEX[name] for name in leg] for leg in _LEGS])  # (2, 3)
     hips, knees, ankles = (joints[:, idx[:, k]] for k in range(3))
-    result = clean_legs(hips, knees, ankles, fps, floor_z=floor_z, options=options)
+    result = clean_legs(hips, knees, ankles, fps, floor_z=floor_z)
     out = joints.copy()
     out[:, idx[:, 1]] = result.knees
     out[:, idx[:, 2]] = result.ankles
@@ -369,10 +376,10 @@ def clean_foot_contact(joints, fps, *, floor_z=None, options=None):
     return result
 
 
-def leg_cleaner(fps, *, floor_z=None, options=None):
+def leg_cleaner(fps, *, floor_z=None):
     """A ``legs_cleaner`` for core.retarget.maths.retarget: (hips, knees, ankles) -> (knees, ankles)."""
     def clean(hips, knees, ankles):
-        result = clean_legs(hips, knees, ankles, fps, floor_z=floor_z, options=options)
+        result = clean_legs(hips, knees, ankles, fps, floor_z=floor_z)
         return result.knees, result.ankles
     return clean
 
