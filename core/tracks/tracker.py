@@ -69,23 +69,26 @@ CARRIED_BY_TRUNK = tuple(JOINT_INDEX[n] for n in ("shoulder_l", "shoulder_r", "h
 PRESMOOTH_SIGMA = 1.5
 # one block sample per this many px of the frame-one block: finer sampling measured no better
 SAMPLE_SPACING_PX = 2.5
-# caps on a block's sample grid, rows along / columns across its middle line: bounds the cost
+# caps on a block's sample grid, rows along / columns across its middle line: bound the cost
+# of a candidate on a large body
 MAX_ROWS, MAX_COLS = 16, 8
 # the coarse ring step of figure 4's search, as a fraction of the part's anatomical length
 STEP_RATIO = 0.12
-# rings always walked before the paper's stopping rule applies (a first ring can tie by chance)
+# rings always walked before the paper's stopping rule applies (one ring with no better cost
+# right at the prediction does not end the search)
 MIN_RINGS = 2
 # multiplies every part's search radius (plan.Part.search_ratio); wider searches measured no better
 SEARCH_SCALE = 1.0
 # the coarse-to-fine refinement halves the step down to this, px; 1 px measured worse
 FINAL_STEP_PX = 0.5
-# rings walked at each finer step of the refinement (the best point moves by under a step)
+# rings walked at each finer step of the refinement (one ring of the halved step spans the
+# coarser step around the best point)
 REFINE_RINGS = 1
 # share of D against the first-frame template (the rest against the adapted one): drift anchor
 ANCHOR_SHARE = 0.5
 # share of D on zero-mean colours (each block's mean removed): survives lighting changes
 ZERO_MEAN_SHARE = 0.3
-# linear-weighting rate of the colour model on reliable frames; faster rates drifted more
+# linear-weighting rate of the colour model on reliable frames; faster rates measured no better
 ADAPT_RATE = 0.1
 # prior costs (x the part's typical D): squared distance to the prediction and squared change
 # of length, both over the part's length; smaller weights measured no better
@@ -94,8 +97,8 @@ LENGTH_WEIGHT = 1.0
 # prior cost (x typical D) of the squared log ratio of the length to the marked frame's length
 # (times the body's scale): stops a joint sliding along a weakly textured limb
 REFERENCE_LENGTH_WEIGHT = 2.0
-# acceleration and measurement noise variances of equations 1-2 (px^2, per frame): a smaller or
-# larger q measured worse
+# acceleration (px^2/frame^4) and measurement (px^2) noise variances Q, R of equations 1-2; a
+# ten times smaller or larger Q measured worse
 KALMAN_Q, KALMAN_R = 0.5, 1.0
 # an unreliable match updates its Kalman filter with this many times R (trusted far less)
 UNRELIABLE_R_FACTOR = 100.0
@@ -476,7 +479,6 @@ class TrackingRun:
         return [state.kalman.predict() for state in self.parts]
 
     def _track(self, number, image):
-        o = self.options
         prev = self.xy[-1]
         work, offset = self.working_image(image, prev)
         scale = self._body_scale(prev)
@@ -536,7 +538,7 @@ class TrackingRun:
         length, px; miss: how far (px) the tracker's own tip was from the key; keyed_scale: the
         keyed pose's body scale. The adapted template restarts from the sample; the length
         prior's reference becomes the keyed length (over the body scale); and when the tracker
-        had lost the joint (miss over ``keyframe_lost_ratio`` x the part's length) the
+        had lost the joint (miss over ``KEYFRAME_LOST_RATIO`` x the part's length) the
         frame-one template, which failed, moves ``keyframe_template_share`` of the way to the
         sample. A joint the tracker still held keeps its frame-one template (the anchor
         against drift; the keyed frame may show it partly covered).
