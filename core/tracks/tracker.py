@@ -60,9 +60,10 @@ HEAD_TOP = JOINT_INDEX["head_top"]
 NECK = JOINT_INDEX["neck"]
 CHEST = JOINT_INDEX["chest"]
 PELVIS = JOINT_INDEX["pelvis"]
-# joints that ride on the trunk: predicted at their last place in the trunk's own frame (neck to
-# pelvis), not by their Kalman filter, so they follow the trunk's turn and lean
-CARRIED_BY_TRUNK = tuple(JOINT_INDEX[n] for n in ("shoulder_l", "shoulder_r", "hip_l", "hip_r"))
+# the tips of the parts hanging from the trunk (the shoulders from the chest, the hips from the
+# pelvis): predicted at their last place in the trunk's own frame (neck to pelvis), not by their
+# Kalman filter, so they follow the trunk's turn and lean
+CARRIED_BY_TRUNK = tuple(JOINT_INDEX[p.tip] for p in PARTS if p.anchor in ("chest", "pelvis"))
 
 # The tracker's fixed tunables (generic; docs/tracker.md gives what was measured around them).
 # the working image's Gaussian blur, px: against sensor noise; less tracked worse, more no better
