@@ -364,9 +364,13 @@ def foot_contact_rows(case, rows_3d):
             continue
         result["detected_share"] = float(cleaned.contact.mean())
         for label, path in (("before", joints[:, ankles]), ("after", cleaned.joints[:, ankles])):
+            drift = contact_drift(path, planted)
+            if drift.size == 0:  # no foot planted long enough in the truth: nothing to measure
+                break
             result[f"slide_{label}_mm_s"] = 1000.0 * sliding_speed(path, planted, case.fps)
-            result[f"drift_{label}_mm"] = 1000.0 * float(contact_drift(path, planted).max())
-        out.append(result)
+            result[f"drift_{label}_mm"] = 1000.0 * float(drift.max())
+        else:
+            out.append(result)
     return out
 
 
