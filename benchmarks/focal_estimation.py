@@ -65,7 +65,7 @@ def bone_length_focal(xy, principal_point):
     candidates = max(SIZE) * np.geomspace(*options.focal_range_px, GRID_SIZE)
     costs = _costs(candidates, xy[::step], np.ones(xy[::step].shape[:2]), principal_point,
                    HEIGHT_M, options, 30.0 / step)
-    focal, reliable = curve_minimum(candidates, costs)
+    focal, reliable, _error = curve_minimum(candidates, costs)
     return focal if reliable else FALLBACK_FOCAL_MM / FALLBACK_SENSOR_MM * max(SIZE)
 
 

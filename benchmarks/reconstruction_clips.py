@@ -56,6 +56,9 @@ VARIANTS = (
 TARGETS = {("gt-2d", "cue"): {"mpjpe_mm": 45.0, "pa_mpjpe_mm": 30.0},
            ("tracked", "cue"): {"mpjpe_mm": 70.0, "pa_mpjpe_mm": 50.0},
            ("tracked", "cue_focal_1.75"): {"mpjpe_mm": 80.0}}
+# the focal estimate's source (core.focal_estimate) as the page's short tag
+FOCAL_HOW = {"estimated (upright figure)": "upright", "estimated (bone lengths)": "bones",
+             "fallback (50 mm)": "fallback"}
 # no case over this from true 2D with the cue
 GT_CASE_LIMIT_MM = 70.0
 
@@ -99,6 +102,7 @@ def solve_rows(case, tracks, source, height_m, variants=None):
         rows.append({"case": case.name, "source": source, "variant": key,
                      **{k: round(scores[k], 2) for k in ("mpjpe_mm", "pa_mpjpe_mm", "accel_mm")},
                      "focal_px": round(float(skeleton.focal_px), 1),
+                     "focal_source": skeleton.extra["focal"]["source"],
                      "seconds": round(time.perf_counter() - start, 1)})
     return rows
 
@@ -142,7 +146,8 @@ def render(rows):
             continue
         lines += [f"## From {'true 2D (+ the model run on the images)' if source == 'gt-2d' else 'our fused tracker'}", "",
                   "| clip | today mpjpe / pa | cue mpjpe / pa / accel | cue, f estimated: "
-                  "mpjpe, f / true f | cue, f estimated, 1.75 m: mpjpe | BlazePose alone pa |",
+                  "mpjpe, f / true f | cue, f estimated, 1.75 m: mpjpe, f (how) | "
+                  "BlazePose alone pa |",
                   "|---|---|---|---|---|---|"]
         for name in cases:
             today, cue = get.get((name, source, "today"), {}), get.get((name, source, "cue"), {})
@@ -154,7 +159,8 @@ def render(rows):
                 f"{_num(cue.get('mpjpe_mm'))} / {_num(cue.get('pa_mpjpe_mm'))} / "
                 f"{_num(cue.get('accel_mm'), 2)} | {_num(est.get('mpjpe_mm'))}, "
                 f"{_num(est.get('focal_px'), 0)} / {_num(anchor.get('true_focal_px'), 0)} | "
-                f"{_num(default.get('mpjpe_mm'))} | "
+                f"{_num(default.get('mpjpe_mm'))}, {_num(default.get('focal_px'), 0)} "
+                f"({FOCAL_HOW.get(default.get('focal_source'), '-')}) | "
                 f"{_num(anchor.get('pa_mpjpe_mm')) if source == 'gt-2d' else '-'} |")
         lines += ["", "| variant | mpjpe | pa | accel | worst mpjpe | target |",
                   "|---|---|---|---|---|---|"]

@@ -16,9 +16,15 @@ alone does not. The cost curve is a broad valley overlaid with jumps
 where a limb's near/far choice flips between neighbouring candidates, so its minimum is read
 from a parabola fitted by least squares to log cost over log focal on the whole grid (not from
 the best candidate and its two neighbours, which follows the jumps). When that parabola does
-not open upwards, or its vertex lies outside the range, the clip shows too little perspective
-to tell; then a 50 mm lens on a 36 mm sensor is assumed and the result says so
-("source": "fallback (50 mm)").
+not open upwards, its vertex lies outside the range, or the curve's scatter about it leaves the
+vertex uncertain by more than MAX_VERTEX_LOG_SE in log f (its standard error from the fit's
+covariance, to first order in the coefficients), the clip shows too little perspective to
+tell; then a 50 mm lens on a 36 mm sensor is assumed and the result says so ("source":
+"fallback (50 mm)"). The uncertainty test is what tells a curve with a minimum from a noisy
+curve that happens to bend upwards: on synthetic walks 3.5 m to 1.5 m from the camera the
+vertex's standard error is 0.03-0.05 and the estimate within 10 %; on renders 3-7 m away
+(true 2D) the curves that bent upwards inside the range had 0.22-1.3 and vertices 0.5-2
+times the true focal.
 
 Why it is weak: a tree of bones with known lengths fits any single frame exactly under any
 focal length (each joint is a ray-sphere intersection), and under weak perspective f and the
@@ -46,6 +52,9 @@ REFINE_EVALUATIONS = 30
 # jitter (core.bone_lengths.track_noise_px, not the solve's leg jitter cap: with it the first
 # of those walks came out 16 % long instead of within 15 %, tests/test_reconstruct.py).
 REFINE_LOSS = "soft_l1"
+# the largest standard error (log f) of the cost curve's vertex that counts as an estimate: the
+# upright-figure cue's spread limit (core.upright_focal.MAX_LOG_SPREAD), one tolerance for both
+MAX_VERTEX_LOG_SE = 0.12
 
 
 def focal_cost(xy, confidence, focal_px, principal_point, *, height_m, options, fps=30.0):
@@ -89,21 +98,35 @@ def _costs(candidates, xy, confidence, principal_point, height_m, options, fps, 
     return np.array(costs)
 
 
+def vertex_log_se(x, y):
+    """The parabola y ~ a x^2 + b x + c fitted by least squares to points x, y (N,) (N >= 4):
+    (a, vertex -b / (2 a), the vertex's standard error), the error to first order from the
+    coefficients' covariance (numpy.polyfit's, scaled by the residuals' variance), in the units
+    of x."""
+    (a, b, _c), cov = np.polyfit(x, y, 2, cov=True)
+    vertex = -b / (2.0 * a)
+    gradient = np.array([b / (2.0 * a * a), -1.0 / (2.0 * a), 0.0])
+    return float(a), float(vertex), float(np.sqrt(max(gradient @ cov @ gradient, 0.0)))
+
+
 def curve_minimum(candidates, costs):
-    """(focal px, reliable) from candidate focal lengths (N,) px and their costs (N,).
+    """(focal px, reliable, vertex's standard error in log f or None) from candidate focal
+    lengths (N,) px and their costs (N,).
 
     log cost ~ a x^2 + b x + c with x = log focal, least squares over the finite costs; the
-    vertex x = -b / (2 a) is the estimate, reliable when a > 0 and it lies inside the range.
+    vertex x = -b / (2 a) is the estimate, reliable when a > 0, it lies inside the range and
+    its standard error (vertex_log_se) is at most MAX_VERTEX_LOG_SE.
     """
     finite = np.isfinite(costs) & (costs > 0)
-    if finite.sum() < 3:
-        return float(candidates[int(np.argmin(costs))]), False
+    if finite.sum() < 4:
+        return float(candidates[int(np.argmin(costs))]), False, None
     x = np.log(candidates[finite])
-    a, b, _c = np.polyfit(x, np.log(costs[finite]), 2)
+    a, vertex, error = vertex_log_se(x, np.log(costs[finite]))
     if a <= 0:
-        return float(candidates[int(np.argmin(costs))]), False
-    vertex = -b / (2.0 * a)
-    return float(np.exp(vertex)), bool(x.min() < vertex < x.max())
+        return float(candidates[int(np.argmin(costs))]), False, None
+    reliable = x.min() < vertex < x.max() and error <= MAX_VERTEX_LOG_SE
+    # a vertex beyond the range is reported at the range's end (it is no estimate)
+    return float(np.exp(np.clip(vertex, x.min(), x.max()))), bool(reliable), error
 
 
 def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, options, fps=30.0,
@@ -113,7 +136,8 @@ def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, opt
     (core.upright_focal), when it is well conditioned; else the bone-length cost's minimum;
     else a 50 mm lens. info: {"focal_px", "source": "estimated (upright figure)", "estimated
     (bone lengths)" or "fallback (50 mm)", "upright": core.upright_focal's info (why it was
-    refused), "candidates": [[f, cost], ...] (the bone-length grid, when it was searched)}.
+    refused), "candidates": [[f, cost], ...] and "vertex_log_se" (the bone-length grid and its
+    minimum's standard error in log f, when it was searched)}.
     progress: callable(done, total) over the grid's candidates, or None; an exception it raises
     stops the search and propagates."""
     frame_numbers = np.arange(len(xy)) if frame_numbers is None else np.asarray(frame_numbers)
@@ -134,7 +158,7 @@ def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, opt
     if not np.isfinite(costs).any():
         raise VidmocapError("cannot estimate the focal length: no candidate reconstructs the "
                             "clip; give it with --focal-mm/--sensor-mm or --focal-px")
-    focal, reliable = curve_minimum(candidates, costs)
+    focal, reliable, error = curve_minimum(candidates, costs)
     if not reliable:
         # the cost does not rise on both sides: the clip does not tell the focal length (too
         # little perspective); fall back on a 50 mm lens on a 36 mm sensor
@@ -142,6 +166,7 @@ def estimate_focal(xy, confidence, principal_point, image_size, *, height_m, opt
     info = {"focal_px": focal,
             "source": "estimated (bone lengths)" if reliable else "fallback (50 mm)",
             "upright": upright,
+            "vertex_log_se": None if error is None else round(error, 3),
             "candidates": [[round(float(f), 2), round(float(c), 3)]
                            for f, c in zip(candidates, costs)]}
     return focal, info
