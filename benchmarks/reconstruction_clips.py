@@ -56,7 +56,7 @@ VARIANTS = (
 TARGETS = {("gt-2d", "cue"): {"mpjpe_mm": 45.0, "pa_mpjpe_mm": 30.0},
            ("tracked", "cue"): {"mpjpe_mm": 70.0, "pa_mpjpe_mm": 50.0},
            ("tracked", "cue_focal_1.75"): {"mpjpe_mm": 80.0}}
-# the focal estimate's source (core.focal_estimate) as the page's short tag
+# the focal estimate's source (core.skeleton.focal_estimate) as the page's short tag
 FOCAL_HOW = {"estimated (upright figure)": "upright", "estimated (bone lengths)": "bones",
              "fallback (50 mm)": "fallback"}
 # no case over this from true 2D with the cue

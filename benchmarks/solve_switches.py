@@ -1,4 +1,4 @@
-"""Each switch and a few constants of core.reconstruct.SolveOptions flipped in turn, per render.
+"""Each switch and a few constants of core.skeleton.reconstruct.SolveOptions flipped in turn, per render.
 
     python benchmarks/solve_switches.py --work DIR [--clips ../shared/bench/clips] [--only A,B]
                                         [--out DIR/solve_switches.md]
@@ -28,10 +28,11 @@ import numpy as np  # noqa: E402
 from benchmarks.cases import find_cases, load_case  # noqa: E402
 from benchmarks.model_cue import model_cue_tracks  # noqa: E402
 from benchmarks.reconstruction import DEFAULT_HEIGHT_M, actor_stature_m  # noqa: E402
-from core.camera import CameraSpec  # noqa: E402
+from core.skeleton.camera import CameraSpec  # noqa: E402
 from core.errors import VidmocapError  # noqa: E402
-from core.metrics import score_3d  # noqa: E402
-from core.reconstruct import SolveOptions, solve  # noqa: E402
+from core.sample.metrics import score_3d  # noqa: E402
+from core.skeleton.reconstruct import SolveOptions  # noqa: E402
+from core.skeleton.solve import solve  # noqa: E402
 
 RESULTS_FILE = "solve_switches.json"
 # constants tried at half and twice (or either side of) their defaults

@@ -1,10 +1,10 @@
-"""core.focal_estimate.curve_minimum: the bone-length cost curve's minimum, and when it is not
+"""core.skeleton.focal_estimate.curve_minimum: the bone-length cost curve's minimum, and when it is not
 one (the vertex's standard error over MAX_VERTEX_LOG_SE)."""
 
 import numpy as np
 import pytest
 
-from core.focal_estimate import GRID_SIZE, MAX_VERTEX_LOG_SE, curve_minimum, vertex_log_se
+from core.skeleton.focal_estimate import GRID_SIZE, MAX_VERTEX_LOG_SE, curve_minimum, vertex_log_se
 
 CANDIDATES = 960.0 * np.geomspace(0.4, 4.0, GRID_SIZE)
 
