@@ -15,6 +15,7 @@ solves each with the true focal length and the actor's stature
 per clip the gt-2d scores, the mean and standard deviation over the seeds of mpjpe and
 pa_mpjpe (mm), and each seed's mpjpe (nan: the solve failed, left out of the mean and counted);
 then the means over the bench clips (the sample apart).
+The tracker is the paper's (``track_clip(detector="off")``), the one --tracker-options configures.
 The tracks are cached in W/tracks/NAME.seedK.sigmaS.pkl (xy, confidence, frames, fps, size), so a
 solver change re-measures in the solve's time only; --retrack tracks again (do so after a
 tracker change). The process pins itself to one CPU (the last one by default).
@@ -62,7 +63,8 @@ def cached_tracks(case, seed, sigma, work, *, retrack=False, options=None):
         return Tracks(image_size=d["size"], fps=d["fps"], frames=d["frames"], xy=d["xy"],
                       confidence=d["conf"])
     markers = tracker_cases.jittered_markers(case.markers, seed, sigma)
-    tracks = track_clip(DecodedClip(case.clip_path), markers, options=options)
+    # the paper's tracker (detector off): the one TrackerOptions configure
+    tracks = track_clip(DecodedClip(case.clip_path), markers, options=options, detector="off")
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path + ".part", "wb") as f:
         pickle.dump(dict(xy=tracks.xy, conf=tracks.confidence, frames=tracks.frames,

@@ -8,7 +8,8 @@ One tracking result per clip swings with any small change (cmu-walk's pck20 betw
 This script tracks every clip ``--seeds`` times: seed 0 from the markers as given, seed k > 0
 from the markers plus Gaussian noise of ``--sigma`` pixels (numpy default_rng(k), what an
 artist's hand varies by), and prints per clip the mean pck20 and lost and each seed's pck20,
-then the means over the clips. --options: TrackerOptions fields as JSON. Frames are decoded
+then the means over the clips. The tracker is the paper's (``track_clip(detector="off")``), the
+one --options (TrackerOptions fields as JSON) configures. Frames are decoded
 once; the process pins itself to one CPU (the last one by default) and OpenCV to one thread.
 """
 
@@ -32,7 +33,8 @@ def jittered_scores(case, source, options, seeds, sigma):
     pck20, lost = [], []
     for seed in range(seeds):
         markers = tracker_cases.jittered_markers(case.markers, seed, sigma)
-        tracks = track_clip(source, markers, options=options)
+        # the paper's tracker (detector off): the one TrackerOptions configure
+        tracks = track_clip(source, markers, options=options, detector="off")
         scores = score_2d(tracks.xy, case.true_xy, case.visible, case.scored)
         pck20.append(scores["pck20"])
         lost.append(scores["lost"])
