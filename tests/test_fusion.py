@@ -390,8 +390,10 @@ def test_keyframes_override_and_relearn_the_definitions(landmark_model, walk_cas
     assert np.all(np.abs(rise_of(tracks) - 0.15) < 0.07), rise_of(tracks)
     _run_obj, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model, keys)
     rise = rise_of(tracks)
-    # the frames before the key lean towards it, so the run meets it without a jump
-    assert np.all(np.diff(rise[:5]) > 0), rise
+    # the frames before the key lean towards it (tracked back from it), so the run meets it
+    # without a jump
+    assert np.all(rise[1:4] > 0.16) and rise[3] > rise[1], rise
+    assert np.all(np.abs(np.diff(rise[:5])) < 0.1), rise
     # the key overrides both cues on its frame, exactly
     np.testing.assert_allclose(tracks.xy[4, J["neck"]], key_neck)
     np.testing.assert_allclose(tracks.xy[4, J["wrist_l"]], key_wrist)
@@ -435,3 +437,112 @@ def test_a_model_that_persists_wins_back_a_close_choice(rng):
     assert sides.choose_flips(cand, pred, 100.0)[0][1] is True
     # after many frames of overruling the model, its labelling wins the close call
     assert sides.choose_flips(cand, pred, 100.0, overruled=[0.0, 1.0])[0][1] is False
+
+
+# -- keyframes against a model that is wrong for a stretch (a stand-in model: known answers) ------
+
+class _Frames:
+    """An in-memory source of a synthetic case's decoded frames (the same image objects every
+    time, so a stand-in model can tell which frame it is shown)."""
+
+    def __init__(self, clip_path):
+        video = open_video(clip_path)
+        self.size, self.fps, self.frame_count = video.size, video.fps, video.frame_count
+        self.images = [image for _n, image in video.frames()]
+        self._video = video
+
+    def frame_range(self, first=None, last=None):
+        return self._video.frame_range(first, last)
+
+    def frames(self, first=None, last=None):
+        first, last = self.frame_range(first, last)
+        for number in range(first, last + 1):
+            yield number, self.images[number - 1]
+
+
+class TruthModel:
+    """A stand-in landmark model answering with a synthetic case's true joints as its landmarks
+    (full visibility and presence), except that on the frames ``wrong`` its wrist_l landmark
+    sits ``shift`` px (2,) off the wrist: a model mistaken for a stretch of frames."""
+
+    def __init__(self, source, truth, wrong=(), shift=(0.0, 0.0)):
+        from core.landmarks import LANDMARK_NAMES
+        self.frame_of = {id(image): n for n, image in enumerate(source.images, start=1)}
+        self.truth, self.wrong, self.shift = truth, set(wrong), np.asarray(shift, float)
+        self.names = LANDMARK_NAMES
+
+    def run(self, image, crop):
+        from core.landmarks.blazepose import Landmarks
+        number = self.frame_of[id(image)]
+        t = self.truth[number - 1]
+        head = 0.5 * (t[J["head_top"]] + t[J["neck"]])
+        lm = np.tile(head, (39, 1))
+        for name, k in LIMB_LANDMARK.items():
+            lm[k] = t[J[name]]
+        for k, name in enumerate(self.names):
+            if name.endswith("ear") or name.endswith("eye"):
+                lm[k] = head + (6.0 if name.startswith("left") else -6.0, 0.0)
+        if number in self.wrong:
+            lm[LIMB_LANDMARK["wrist_l"]] += self.shift
+        return Landmarks(xy=lm, z=np.zeros(39), visibility=np.ones(39), presence=np.ones(39),
+                         world=np.zeros((39, 3)), pose_presence=1.0, crop=crop)
+
+
+def _wrist_errors(walk_case, keys, wrong):
+    truth = _truth(walk_case)
+    torso = np.hypot(*(truth[0, J["neck"]] - truth[0, J["pelvis"]]))
+    source = _Frames(walk_case.clip_path)
+    model = TruthModel(source, truth, wrong, shift=(0.5 * torso, 0.0))
+    key_points = {f: {"wrist_l": truth[f - 1, J["wrist_l"]].tolist()} for f in keys}
+    _run_obj, tracks = _run(source, read_markers(walk_case.markers_path), model,
+                            key_points or None)
+    return np.hypot(*(tracks.xy[:, J["wrist_l"]] - truth[:, J["wrist_l"]]).T) / torso
+
+
+def test_a_key_holds_the_track_where_the_model_stays_wrong(walk_case):
+    # the model puts the left wrist half a torso off on frames 4-8 (the tracker outvotes its
+    # first wrong answer, then follows it)
+    wrong = (4, 5, 6, 7, 8)
+    unkeyed = _wrist_errors(walk_case, (), wrong)
+    assert np.all(unkeyed[[4, 5]] > 0.3), unkeyed
+    # the artist keys the true wrist on the first wrong frame
+    keyed = _wrist_errors(walk_case, (5,), wrong)
+    assert keyed[4] == pytest.approx(0.0, abs=1e-9)
+    # the key holds the track near it over the next frames, where the model is still wrong
+    assert np.all(keyed[[5, 6]] < 0.2), keyed
+    assert np.all(keyed[5:8] < unkeyed[5:8]), (keyed, unkeyed)
+    # the frames before it, which were right, stay right; and once the model is right again,
+    # so is the track (the key's correction is dropped)
+    assert np.all(keyed[1:4] < 0.1), keyed
+    assert np.all(keyed[8:] < 0.1), keyed
+
+
+def test_a_late_key_reaches_back_over_the_frames_before_it(walk_case):
+    # the model is wrong on frames 3-7; the artist keys the wrist only on frame 7
+    wrong = (3, 4, 5, 6, 7)
+    unkeyed = _wrist_errors(walk_case, (), wrong)
+    keyed = _wrist_errors(walk_case, (7,), wrong)
+    assert keyed[6] == pytest.approx(0.0, abs=1e-9)
+    # the frames just before the key are tracked back from it: nearer the truth than before
+    assert np.all(keyed[4:6] < unkeyed[4:6] - 0.1), (keyed, unkeyed)
+    assert keyed[5] < 0.2, keyed
+    # and the frames after it, where the model is right again, stay right
+    assert np.all(keyed[8:] < 0.1), keyed
+
+
+def test_a_key_on_one_joint_settles_its_side_group(rng):
+    lm = _landmarks(rng)
+    d = JointDefinitions()
+    cand = {f: d.apply(lm[sides.permutation(f)])
+            for f in ((False, False), (True, False), (False, True), (True, True))}
+    # the prediction sits nearer the swapped labelling of the legs ...
+    pred = cand[(False, False)].copy()
+    lower = sides.GROUPS[1][1]
+    pred[lower] = 0.2 * cand[(False, False)][lower] + 0.8 * cand[(False, True)][lower]
+    assert sides.choose_flips(cand, pred, 100.0)[0] == (False, True)
+    # ... but the artist's key on the left knee says the model's labelling is right
+    keys = {J["knee_l"]: cand[(False, False)][J["knee_l"]]}
+    assert sides.choose_flips(cand, pred, 100.0, keys=keys)[0] == (False, False)
+    # a key on the upper body leaves the legs' choice alone
+    keys = {J["wrist_l"]: cand[(False, False)][J["wrist_l"]]}
+    assert sides.choose_flips(cand, pred, 100.0, keys=keys)[0] == (False, True)

@@ -1,6 +1,8 @@
 """``FusedRun``: the fused tracker as a run that can be stepped (a Blender modal operator) or
 run through; the steps themselves are in ``steps``."""
 
+import copy
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,8 +32,22 @@ MAX_ROWS, MAX_COLS = 16, 8
 # low-confidence runs of at most MAX_GAP frames are interpolated (section 3.2)
 INTERPOLATE_BELOW = 0.25
 MAX_GAP = 6
-# a key's correction is spread linearly over the KEY_SPREAD frames before it
+# a key reaches back over at most KEY_SPREAD frames before it (tracked again backwards)
 KEY_SPREAD = 10
+# a keyed joint's correction (the key minus where the landmarks put it) is carried on to the
+# frames after the key (and before it, in the backward pass), fading as exp(-frames / KEY_HOLD),
+# until the model's own answer lies nearer the prediction than the corrected one
+KEY_HOLD = 8.0
+# a key re-learns a joint's relation to the landmarks where it lies within RELEARN_GATE torso
+# lengths of the landmarks' place for it (the artist's own convention for the joint); a key
+# further off corrects the model's error on that frame, which the carried correction holds
+RELEARN_GATE = 0.2
+
+
+def hold_weight(frames):
+    """The share (float in (0, 1]) of a key's correction still carried ``frames`` (>= 0)
+    frames from it: exp(-frames / KEY_HOLD)."""
+    return float(np.exp(-frames / KEY_HOLD))
 
 
 @dataclass
@@ -65,6 +81,10 @@ class FusedRun:
         self.presence, self.xyz = [], []
         self.model_runs = 0
         self.started = False
+        self.backward = False   # a copy tracking backwards from a key (``_track_back``)
+        # the last KEY_SPREAD frames, kept only while a key lies ahead within that many
+        self.recent = deque(maxlen=KEY_SPREAD)
+        self._key_frames = sorted(self.keyframes)
 
     @property
     def total(self):
@@ -114,6 +134,9 @@ class FusedRun:
         self.overruled = np.zeros(len(sides.GROUPS))  # share of recent frames each group
         #                                               overruled the model's labelling
         self.held = xy.copy()   # each joint where it was last held with confidence
+        # each joint's correction carried from its last key (px) and that key's frame
+        self.carry = np.zeros((len(JOINTS), 2))
+        self.carry_frame = np.full(len(JOINTS), -1, np.int64)
         self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
         lm = self._run_model(image, self.good_crop)
         presence, xyz = np.nan, None
@@ -165,10 +188,30 @@ class FusedRun:
         state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
                                      self.lost)
         lm = self._run_model(image, state.crop)
+        if self.lost > 0:
+            # while lost, the crop the prediction implies is tried too: the track often still
+            # holds the body where the model's presence dipped, and the grown crop around
+            # where it was last held shows the body too small or not at all
+            near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0)
+            other = self._run_model(image, near)
+            if other.pose_presence > lm.pose_presence:
+                lm, state.crop = other, near
         presence = lm.pose_presence   # recorded whether or not the answer is taken
+        fixed = self.keyframes.get(number, {})
+        correction = self._correction(number)
         flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
                                                    self._appearance(work, offset), prev.xy,
-                                                   self.overruled)
+                                                   self.overruled,
+                                                   keys=fixed, correction=correction)
+        if correction is not None:
+            # where the model's own answer lies nearer the prediction than the corrected one,
+            # the model has come back: the key's correction is dropped
+            raw = cue - correction
+            recovered = ((np.hypot(*(raw - pred).T) < np.hypot(*(cue - pred).T))
+                         & self._carried())
+            if recovered.any():
+                cue[recovered] = raw[recovered]
+                self.carry_frame[recovered] = -1
         limbs = [JOINT_INDEX[n] for n in steps.LIMB_LANDMARK]
         far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
                   np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
@@ -186,7 +229,6 @@ class FusedRun:
             self.lost = 0
         else:
             self.lost += 1
-        fixed = self.keyframes.get(number, {})
         xy = state.xy
         for stage in FUSE_STAGES:
             # the blocks search from the prediction (carried by the fused parent), so they are
@@ -199,6 +241,7 @@ class FusedRun:
                                         [j for j in stage if j not in fixed], self.scale)
             for j in stage:
                 if j in fixed:
+                    # the key overrides both cues
                     xy[j], state.conf[j], state.keyed[j] = fixed[j], 1.0, True
                     continue
                 if j in found:
@@ -235,6 +278,61 @@ class FusedRun:
         xyz = steps.model_xyz(state.landmarks) if state.landmarks is not None else None
         self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence, xyz)
         self.prev = state
+        if fixed and not self.backward:
+            self._track_back(state, list(fixed))
+
+    def _track_back(self, state, keyed):
+        """A key reaches back: the frames before it (up to KEY_SPREAD, not past an earlier key)
+        are tracked again backwards from the key's frame, by a copy of this run started there
+        (its filters' velocities turned round), and each keyed joint's track there is blended
+        from the forward one (weight 1 at the frame the run left from) to the backward one
+        (weight 1 at the key): w_d = 1 - d / (span + 1) for the frame d before the key."""
+        frames = []
+        for number, image in reversed(self.recent):
+            row = number - self.first
+            if row <= 0 or self.keyed[row].any():
+                break
+            frames.append((number, image))
+        if not frames:
+            return
+        back = copy.copy(self)
+        back.backward = True
+        back.keyframes = {}
+        back.kalmans = copy.deepcopy(self.kalmans)
+        for k in back.kalmans:
+            k.x[2:4] *= -1.0   # velocity turned round; acceleration keeps its sign
+        back.parts = copy.deepcopy(self.parts)
+        back.definitions = copy.deepcopy(self.definitions)
+        back.prev = copy.deepcopy(state)
+        back.held = self.held.copy()
+        back.overruled = self.overruled.copy()
+        back.carry, back.carry_frame = self.carry.copy(), self.carry_frame.copy()
+        back.frames, back.xy, back.confidence, back.keyed = [], [], [], []
+        back.presence, back.xyz = [], []
+        back.model_runs = 0
+        for number, image in frames:
+            back._track(number, image)
+        self.model_runs += back.model_runs
+        span = len(frames)
+        for d, (number, _image) in enumerate(frames, start=1):
+            row = number - self.first
+            w = 1.0 - d / (span + 1.0)
+            self.xy[row][keyed] = ((1.0 - w) * self.xy[row][keyed]
+                                   + w * back.xy[d - 1][keyed])
+
+    def _carried(self):
+        """(16,) bool: the joints carrying a key's correction."""
+        return self.carry_frame >= 0
+
+    def _correction(self, number):
+        """(16, 2) px: each joint's key correction carried to frame ``number`` (its residual at
+        the key times ``hold_weight`` of the frames since), or None when no joint carries one."""
+        carried = self._carried()
+        if not carried.any():
+            return None
+        w = np.zeros(len(JOINTS))
+        w[carried] = [hold_weight(abs(number - f)) for f in self.carry_frame[carried]]
+        return self.carry * w[:, None]
 
     def _typicals(self, state):
         """Each part's typical D: the first match's, then a running mean of the confident
@@ -249,31 +347,24 @@ class FusedRun:
                 part.typical_d = 0.9 * part.typical_d + 0.1 * min(d, 2.0 * part.typical_d)
 
     def _take_key(self, state, fixed):
-        """A keyframe: its joints override both cues; the relations to the landmarks are
-        learned again from it; its correction is spread over the frames before it."""
+        """A keyframe: its joints have overridden both cues. Each keyed joint's relation to the
+        landmarks is learned again from it where the key lies within RELEARN_GATE of the
+        landmarks' place for it, and what is left of its correction (the key minus the
+        landmarks' place under the relations now held) is carried on (``_correction``)."""
         lm = state.landmarks
-        keyed = [j for j in fixed]
-        if lm is not None:
-            self.definitions.learn(lm.xy, state.xy, keyed)
-        k = len(self.xy)
-        span = min(KEY_SPREAD, k - 1)
-        if span <= 0:
+        if lm is None:
             return
-        residual = np.zeros((len(JOINTS), 2))
-        own = self._own_estimate(state, keyed)
-        residual[keyed] = state.xy[keyed] - own[keyed]
-        for i in range(1, span + 1):
-            row = k - i
-            if self.keyed[row].any():
-                break
-            self.xy[row] = self.xy[row] + residual * ((span + 1 - i) / (span + 1))
-
-    def _own_estimate(self, state, keyed):
-        """Where the tracker alone put the keyed joints: the landmark cue, else the prediction."""
-        own = state.pred.copy()
-        ok = np.all(np.isfinite(state.cue_l), axis=1)
-        own[ok] = state.cue_l[ok]
-        return own
+        keyed = list(fixed)
+        torso = torso_of(state.xy)
+        placed = self.definitions.apply(lm.xy)   # the landmarks' own place, no correction
+        near = [j for j in keyed
+                if np.hypot(*(placed[j] - state.xy[j])) <= RELEARN_GATE * torso]
+        if near:
+            self.definitions.learn(lm.xy, state.xy, near)
+        placed = self.definitions.apply(lm.xy)
+        for j in keyed:
+            self.carry[j] = state.xy[j] - placed[j]
+            self.carry_frame[j] = state.number
 
     def _append(self, number, xy, conf, keyed, presence, xyz):
         self.frames.append(number)
@@ -292,6 +383,10 @@ class FusedRun:
                 self._start(image)
             else:
                 self._track(number, image)
+            if any(0 < f - number <= KEY_SPREAD for f in self._key_frames):
+                self.recent.append((number, image))
+            else:
+                self.recent.clear()
             yield len(self.frames), self.total
 
     def result(self):

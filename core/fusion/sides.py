@@ -11,6 +11,8 @@ landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
   own templates), relative to its typical D;
 - the model's own labelling, a small preference that only breaks ties, growing where the
   model has kept saying the opposite of the tracker for many frames (``overrule_cost``).
+On a keyframe the artist's keyed joints vote too, far above the rest: a key on one joint of a
+group settles the labelling of the whole group there.
 """
 
 import numpy as np
@@ -53,6 +55,8 @@ def permutation(flips):
 CONTINUITY_WEIGHTS = np.array([3.0, 1.5, 1.0, 3.0, 1.5, 1.0])
 # appearance is looked at only where continuity leaves the choice this close (cost units)
 AMBIGUOUS = 4.0
+# a keyed joint's continuity weight (to its key), against CONTINUITY_WEIGHTS' 1-3
+KEY_WEIGHT = 20.0
 
 
 def continuity_cost(joints, pred, torso, prev=None, weights=None):
@@ -79,7 +83,18 @@ def overrule_cost(overruled):
     return MODEL_PREFERENCE + PERSISTENT_PREFERENCE * share
 
 
-def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=None):
+def key_cost(joints, keys, group, torso):
+    """KEY_WEIGHT x the continuity cost of a group's keyed joints to their keys: joints (16, 2);
+    keys {joint index: (2,)} px; group: the group's joint indices. 0 when none is keyed."""
+    keyed = [j for j in group if j in keys]
+    if not keyed:
+        return 0.0
+    target = np.array([keys[j] for j in keyed], np.float64)
+    return KEY_WEIGHT * continuity_cost(joints[keyed], target, torso)
+
+
+def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=None,
+                 keys=None):
     """Pick each group's labelling.
 
     candidates: {flips tuple: (16, 2) joints under that labelling}, at least the labellings
@@ -87,7 +102,8 @@ def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=
     pred: (16, 2) the prediction; torso: px; appearance: None or callable(joints (16, 2),
     group joints list) -> relative D (float, 1 = typical); prev: None or (16, 2) the previous
     frame's joints (``continuity_cost``); overruled: None or (n_groups,) the running share of
-    frames each group's labelling overruled the model (``overrule_cost``).
+    frames each group's labelling overruled the model (``overrule_cost``); keys: None or
+    {joint index: (2,) px} the artist's keyed joints on this frame (``key_cost``).
     Returns (flips tuple of bool, costs (n_groups, 2)).
     """
     costs = np.zeros((len(GROUPS), 2))
@@ -100,6 +116,8 @@ def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=
                                    None if prev is None else prev[group], CONTINUITY_WEIGHTS)
             if flip:
                 cost += extra[g]
+            if keys:
+                cost += key_cost(joints, keys, group, torso)
             costs[g, int(flip)] = cost
         if appearance is not None and abs(costs[g, 1] - costs[g, 0]) < AMBIGUOUS:
             for flip in (False, True):

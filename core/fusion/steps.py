@@ -154,17 +154,21 @@ def relabel(lm, perm):
                    presence=lm.presence[perm], world=lm.world[perm])
 
 
-def read_landmarks(lm, definitions, pred, appearance=None, prev=None, overruled=None):
+def read_landmarks(lm, definitions, pred, appearance=None, prev=None, overruled=None,
+                   keys=None, correction=None):
     """The landmark cue from the model's answer lm (Landmarks): choose each side group's
     labelling (``sides.choose_flips``; prev: the previous frame's joints or None; overruled:
-    the running share of frames each group overruled the model), our joints through the
-    learned definitions.
+    the running share of frames each group overruled the model; keys: the frame's keyed
+    joints {joint index: (2,)} or None), our joints through the learned definitions, plus
+    ``correction`` (16, 2) px where given (a recent key's carried correction).
     Returns (flips, relabelled Landmarks, cue (16, 2), reliability (16,))."""
     candidates = {}
     for flips in ((False, False), (True, False), (False, True), (True, True)):
         candidates[flips] = definitions.apply(lm.xy[sides.permutation(flips)])
+        if correction is not None:
+            candidates[flips] = candidates[flips] + correction
     flips, _costs = sides.choose_flips(candidates, pred, torso_of(pred), appearance, prev,
-                                       overruled)
+                                       overruled, keys)
     lm = relabel(lm, sides.permutation(flips))
     return flips, lm, candidates[flips], landmark_reliability(lm)
 
