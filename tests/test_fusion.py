@@ -466,13 +466,13 @@ class TruthModel:
     sits ``shift`` px (2,) off the wrist: a model mistaken for a stretch of frames."""
 
     def __init__(self, source, truth, wrong=(), shift=(0.0, 0.0)):
-        from core.landmarks import LANDMARK_NAMES
+        from core.tracks.landmarks import LANDMARK_NAMES
         self.frame_of = {id(image): n for n, image in enumerate(source.images, start=1)}
         self.truth, self.wrong, self.shift = truth, set(wrong), np.asarray(shift, float)
         self.names = LANDMARK_NAMES
 
     def run(self, image, crop):
-        from core.landmarks.blazepose import Landmarks
+        from core.tracks.landmarks.blazepose import Landmarks
         number = self.frame_of[id(image)]
         t = self.truth[number - 1]
         head = 0.5 * (t[J["head_top"]] + t[J["neck"]])
