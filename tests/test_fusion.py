@@ -89,10 +89,7 @@ def test_side_choice_undoes_a_mirrored_answer(rng):
 
 
 def test_side_choice_falls_back_on_appearance_when_continuity_is_even(rng):
-    lm = _landmarks(rng)
-    d = JointDefinitions()
-    cand = {f: d.apply(lm[sides.permutation(f)])
-            for f in ((False, False), (True, False), (False, True), (True, True))}
+    cand = _labellings(rng)
     # a prediction midway between the sides: continuity cannot tell
     pred = 0.5 * (cand[(False, False)] + cand[(True, True)])
     upper_l = [J["shoulder_l"], J["elbow_l"], J["wrist_l"]]
@@ -419,6 +416,14 @@ def test_follows_the_marked_person_past_a_nearer_larger_one(landmark_model, tmp_
     assert _pck20(tracks.xy, truth) >= 0.85
 
 
+def _labellings(rng):
+    """Our joints under each of the four left/right labellings of one set of landmarks."""
+    lm = _landmarks(rng)
+    d = JointDefinitions()
+    return {f: d.apply(lm[sides.permutation(f)])
+            for f in ((False, False), (True, False), (False, True), (True, True))}
+
+
 def test_a_model_that_persists_wins_back_a_close_choice(rng):
     # random mirroring (overruled on about half the frames) earns the model nothing
     np.testing.assert_allclose(sides.overrule_cost([0.5, 0.0]), sides.MODEL_PREFERENCE)
@@ -426,10 +431,7 @@ def test_a_model_that_persists_wins_back_a_close_choice(rng):
     half = sides.PERSISTENT_FROM + 0.5 * (1.0 - sides.PERSISTENT_FROM)
     np.testing.assert_allclose(sides.overrule_cost([1.0, half]),
                                [full, sides.MODEL_PREFERENCE + 0.5 * sides.PERSISTENT_PREFERENCE])
-    lm = _landmarks(rng)
-    d = JointDefinitions()
-    cand = {f: d.apply(lm[sides.permutation(f)])
-            for f in ((False, False), (True, False), (False, True), (True, True))}
+    cand = _labellings(rng)
     # legs crossing: the prediction sits a little nearer the swapped labelling of the legs
     pred = cand[(False, False)].copy()
     lower = sides.GROUPS[1][1]
@@ -531,10 +533,7 @@ def test_a_late_key_reaches_back_over_the_frames_before_it(walk_case):
 
 
 def test_a_key_on_one_joint_settles_its_side_group(rng):
-    lm = _landmarks(rng)
-    d = JointDefinitions()
-    cand = {f: d.apply(lm[sides.permutation(f)])
-            for f in ((False, False), (True, False), (False, True), (True, True))}
+    cand = _labellings(rng)
     # the prediction sits nearer the swapped labelling of the legs ...
     pred = cand[(False, False)].copy()
     lower = sides.GROUPS[1][1]
