@@ -545,3 +545,18 @@ def test_a_key_on_one_joint_settles_its_side_group(rng):
     # a key on the upper body leaves the legs' choice alone
     keys = {J["wrist_l"]: cand[(False, False)][J["wrist_l"]]}
     assert sides.choose_flips(cand, pred, 100.0, keys=keys)[0] == (False, True)
+
+
+def test_the_models_last_answer_keeps_the_sides_where_the_prediction_drifted(rng):
+    cand = _labellings(rng)
+    # a few poor answers pulled the prediction of the arms most of the way to their mirror ...
+    pred = cand[(False, False)].copy()
+    upper = sides.GROUPS[0][1]
+    pred[upper] = 0.35 * cand[(False, False)][upper] + 0.65 * cand[(True, False)][upper]
+    assert sides.choose_flips(cand, pred, 100.0)[0] == (True, False)
+    # ... but the model's answers ran on smoothly: its last answer lies where this one does
+    prev_cue = cand[(False, False)] + rng.normal(0.0, 2.0, pred.shape)
+    assert sides.choose_flips(cand, pred, 100.0, prev_cue=prev_cue)[0] == (False, False)
+    # a last answer with no landmark in the group (refused) casts no vote
+    prev_cue[upper[0]] = np.nan
+    assert sides.choose_flips(cand, pred, 100.0, prev_cue=prev_cue)[0] == (True, False)

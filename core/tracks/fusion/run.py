@@ -202,7 +202,8 @@ class FusedRun:
         flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
                                                    self._appearance(work, offset), prev.xy,
                                                    self.overruled,
-                                                   keys=fixed, correction=correction)
+                                                   keys=fixed, correction=correction,
+                                                   prev_cue=prev.cue_l)
         if correction is not None:
             # where the model's own answer lies nearer the prediction than the corrected one,
             # the model has come back: the key's correction is dropped

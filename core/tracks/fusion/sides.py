@@ -9,6 +9,11 @@ landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
 - appearance, where continuity leaves the choice close: the morph-block difference D of the
   group's limb blocks, placed on the joints, against their frame-one colour models (each side's
   own templates), relative to its typical D;
+- the model's own continuity: how far the group's joints would lie from the previous frame's
+  landmark cue (the model's answer there, under the labelling chosen there). The prediction
+  carries the tracker's own errors: after a few frames of poor answers it can sit nearer the
+  mirrored labelling than the true one, and a choice made on it alone then swaps the sides for
+  good while the model's answers run on smoothly. The model's last answer carries none of them;
 - the model's own labelling, a small preference that only breaks ties, growing where the
   model has kept saying the opposite of the tracker for many frames (``overrule_cost``).
 On a keyframe the artist's keyed joints vote too, far above the rest: a key on one joint of a
@@ -57,6 +62,9 @@ CONTINUITY_WEIGHTS = np.array([3.0, 1.5, 1.0, 3.0, 1.5, 1.0])
 AMBIGUOUS = 4.0
 # a keyed joint's continuity weight (to its key), against CONTINUITY_WEIGHTS' 1-3
 KEY_WEIGHT = 20.0
+# the weight of the continuity to the model's previous answer, against the continuity to the
+# tracker's prediction (1)
+MODEL_CONTINUITY_WEIGHT = 0.5
 
 
 def continuity_cost(joints, pred, torso, prev=None, weights=None):
@@ -94,7 +102,7 @@ def key_cost(joints, keys, group, torso):
 
 
 def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=None,
-                 keys=None):
+                 keys=None, prev_cue=None):
     """Pick each group's labelling.
 
     candidates: {flips tuple: (16, 2) joints under that labelling}, at least the labellings
@@ -103,7 +111,9 @@ def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=
     group joints list) -> relative D (float, 1 = typical); prev: None or (16, 2) the previous
     frame's joints (``continuity_cost``); overruled: None or (n_groups,) the running share of
     frames each group's labelling overruled the model (``overrule_cost``); keys: None or
-    {joint index: (2,) px} the artist's keyed joints on this frame (``key_cost``).
+    {joint index: (2,) px} the artist's keyed joints on this frame (``key_cost``); prev_cue:
+    None or (16, 2) the previous frame's landmark cue (NaN where it had none; a group with a
+    NaN joint there gets no such vote).
     Returns (flips tuple of bool, costs (n_groups, 2)).
     """
     costs = np.zeros((len(GROUPS), 2))
@@ -114,6 +124,9 @@ def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=
             joints = candidates[key]
             cost = continuity_cost(joints[group], pred[group], torso,
                                    None if prev is None else prev[group], CONTINUITY_WEIGHTS)
+            if prev_cue is not None and np.all(np.isfinite(prev_cue[group])):
+                cost += MODEL_CONTINUITY_WEIGHT * continuity_cost(
+                    joints[group], prev_cue[group], torso, None, CONTINUITY_WEIGHTS)
             if flip:
                 cost += extra[g]
             if keys:

@@ -5,8 +5,8 @@ the body's lasting state (``Body``), so each can be tested alone.
     crop_for       the model's crop from the prediction: turned to the body's axis, scaled
     read_landmarks run the model, choose the sides, our joints from the landmarks
     measure_stage  morph-block matches of one stage's parts (equations 3-5)
-    fuse_stage     landmark and block cue weighted by their reliabilities, gated
-    check_stage    the bones keep their lengths within foreshortening
+    fuse_joint     landmark and block cue weighted by their reliabilities, gated
+    check_bone     the bones keep their lengths within foreshortening
     update         Kalman update, colour-model adaptation, body scale
 """
 
@@ -155,11 +155,12 @@ def relabel(lm, perm):
 
 
 def read_landmarks(lm, definitions, pred, appearance=None, prev=None, overruled=None,
-                   keys=None, correction=None):
+                   keys=None, correction=None, prev_cue=None):
     """The landmark cue from the model's answer lm (Landmarks): choose each side group's
     labelling (``sides.choose_flips``; prev: the previous frame's joints or None; overruled:
     the running share of frames each group overruled the model; keys: the frame's keyed
-    joints {joint index: (2,)} or None), our joints through the learned definitions, plus
+    joints {joint index: (2,)} or None; prev_cue: the previous frame's landmark cue (16, 2) or
+    None), our joints through the learned definitions, plus
     ``correction`` (16, 2) px where given (a recent key's carried correction).
     Returns (flips, relabelled Landmarks, cue (16, 2), reliability (16,))."""
     candidates = {}
@@ -168,7 +169,7 @@ def read_landmarks(lm, definitions, pred, appearance=None, prev=None, overruled=
         if correction is not None:
             candidates[flips] = candidates[flips] + correction
     flips, _costs = sides.choose_flips(candidates, pred, torso_of(pred), appearance, prev,
-                                       overruled, keys)
+                                       overruled, keys, prev_cue)
     lm = relabel(lm, sides.permutation(flips))
     return flips, lm, candidates[flips], landmark_reliability(lm)
 
