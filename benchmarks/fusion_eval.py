@@ -2,7 +2,7 @@
 on the 14 joints MediaPipe maps (no head_top, no chest), and the tracking fps.
 
     PYTHONPATH=. python benchmarks/fusion_eval.py [--only walk,wave] [--detector on|off]
-        [--clips DIR] [--cpu N] [--json out.json] [--max-frames N]
+        [--clips DIR] [--cpu N] [--json out.json] [--max-frames N] [--seed K --sigma PX]
 
 One process pinned to one CPU with OpenCV at one thread; frames are decoded before timing
 (``DecodedClip``), so fps is tracking only; cpu-fps counts this process's CPU time only
@@ -28,6 +28,10 @@ def main(argv=None):
     parser.add_argument("--detector", choices=("on", "off"), default="on")
     parser.add_argument("--json", help="write the per-clip rows here")
     parser.add_argument("--max-frames", type=int, help="track and score only the first N frames")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="jitter the frame-one markers with this seed (0: as given)")
+    parser.add_argument("--sigma", type=float, default=2.0,
+                        help="the jitter's standard deviation, px (with --seed)")
     args = parser.parse_args(argv)
     tracker_cases.pin(args)
     import numpy as np
@@ -41,7 +45,8 @@ def main(argv=None):
     for case, source, options in tracker_cases.selected_cases(args):
         start, cpu = time.perf_counter(), time.process_time()
         last = min(args.max_frames, source.frame_count) if args.max_frames else None
-        run = make_run(source, case.markers, last=last, detector=args.detector, options=options)
+        markers = tracker_cases.jittered_markers(case.markers, args.seed, args.sigma)
+        run = make_run(source, markers, last=last, detector=args.detector, options=options)
         for _ in run.steps():
             pass
         tracks = run.result()
