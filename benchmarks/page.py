@@ -327,9 +327,14 @@ def _table_3d(rows_3d, context):
                     if isinstance(v, (int, float)) and not isinstance(v, bool)
                     and k not in COLUMNS_3D})
     columns = list(COLUMNS_3D) + extra
-    lines = ["| clip | variant | from | " + " | ".join(columns) + " |",
+    # per clip, the full solve's rows only; every variant's rows per clip are in
+    # WORK/results.json, and the ablation is read from the averages below
+    lines = ["Per clip, the full solve (every variant's rows per clip: WORK/results.json):", "",
+             "| clip | variant | from | " + " | ".join(columns) + " |",
              "|---|---|---|" + "---|" * len(columns)]
     for r in rows_3d:
+        if "full" not in r.get("variant", ""):
+            continue
         if "error" in r:
             lines.append(f"| {r['case']} | {r.get('variant', '-')} | {r.get('source', '-')} | "
                          f"failed: {r['error'].replace('|', '/')} |" + " |" * (len(columns) - 1))
