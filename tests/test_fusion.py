@@ -424,6 +424,16 @@ def _labellings(rng):
             for f in ((False, False), (True, False), (False, True), (True, True))}
 
 
+def _prediction_towards(cand, group, share):
+    """The model's own labelling, with side group ``group`` (0 upper, 1 lower) moved ``share``
+    of the way to its swapped labelling: (16, 2), a prediction that drifted towards the mirror."""
+    swapped = (True, False) if group == 0 else (False, True)
+    joints = sides.GROUPS[group][1]
+    pred = cand[(False, False)].copy()
+    pred[joints] = (1.0 - share) * cand[(False, False)][joints] + share * cand[swapped][joints]
+    return pred
+
+
 def test_a_model_that_persists_wins_back_a_close_choice(rng):
     # random mirroring (overruled on about half the frames) earns the model nothing
     np.testing.assert_allclose(sides.overrule_cost([0.5, 0.0]), sides.MODEL_PREFERENCE)
@@ -433,9 +443,7 @@ def test_a_model_that_persists_wins_back_a_close_choice(rng):
                                [full, sides.MODEL_PREFERENCE + 0.5 * sides.PERSISTENT_PREFERENCE])
     cand = _labellings(rng)
     # legs crossing: the prediction sits a little nearer the swapped labelling of the legs
-    pred = cand[(False, False)].copy()
-    lower = sides.GROUPS[1][1]
-    pred[lower] = 0.45 * cand[(False, False)][lower] + 0.55 * cand[(False, True)][lower]
+    pred = _prediction_towards(cand, 1, 0.55)
     assert sides.choose_flips(cand, pred, 100.0)[0][1] is True
     # after many frames of overruling the model, its labelling wins the close call
     assert sides.choose_flips(cand, pred, 100.0, overruled=[0.0, 1.0])[0][1] is False
@@ -535,9 +543,7 @@ def test_a_late_key_reaches_back_over_the_frames_before_it(walk_case):
 def test_a_key_on_one_joint_settles_its_side_group(rng):
     cand = _labellings(rng)
     # the prediction sits nearer the swapped labelling of the legs ...
-    pred = cand[(False, False)].copy()
-    lower = sides.GROUPS[1][1]
-    pred[lower] = 0.2 * cand[(False, False)][lower] + 0.8 * cand[(False, True)][lower]
+    pred = _prediction_towards(cand, 1, 0.8)
     assert sides.choose_flips(cand, pred, 100.0)[0] == (False, True)
     # ... but the artist's key on the left knee says the model's labelling is right
     keys = {J["knee_l"]: cand[(False, False)][J["knee_l"]]}
@@ -550,9 +556,8 @@ def test_a_key_on_one_joint_settles_its_side_group(rng):
 def test_the_models_last_answer_keeps_the_sides_where_the_prediction_drifted(rng):
     cand = _labellings(rng)
     # a few poor answers pulled the prediction of the arms most of the way to their mirror ...
-    pred = cand[(False, False)].copy()
+    pred = _prediction_towards(cand, 0, 0.65)
     upper = sides.GROUPS[0][1]
-    pred[upper] = 0.35 * cand[(False, False)][upper] + 0.65 * cand[(True, False)][upper]
     assert sides.choose_flips(cand, pred, 100.0)[0] == (True, False)
     # ... but the model's answers ran on smoothly: its last answer lies where this one does
     prev_cue = cand[(False, False)] + rng.normal(0.0, 2.0, pred.shape)

@@ -1,7 +1,7 @@
 """Which of the model's sides is the person's left: chosen on every frame by the tracker.
 
 The model says which side is left, but on faceless or turning figures it reads front as back
-and mirrors the body on many frames. Its word is therefore one vote among three, per group of
+and mirrors the body on many frames. Its word is therefore one vote among four, per group of
 landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
 - continuity: how far the group's joints would lie from the tracker's prediction or the last
   frame (in torso lengths, squared and capped so one wild joint cannot decide; the shoulders and
