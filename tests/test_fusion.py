@@ -70,38 +70,6 @@ def test_a_limb_offset_is_capped_at_a_share_of_its_bone(rng):
     assert off == pytest.approx(0.3 * bone, rel=0.02)
 
 
-# -- sides --------------------------------------------------------------------------------------
-
-def test_side_choice_undoes_a_mirrored_answer(rng):
-    lm = _landmarks(rng)
-    d = JointDefinitions()
-    truth = d.apply(lm)
-    # the model read the figure front as back: its landmarks carry the other side's labels
-    mirrored = lm[MIRROR]
-    cand = {f: d.apply(mirrored[sides.permutation(f)])
-            for f in ((False, False), (True, False), (False, True), (True, True))}
-    flips, costs = sides.choose_flips(cand, truth + rng.normal(0, 3, truth.shape), 100.0)
-    assert flips == (True, True)
-    assert (costs[:, 1] < costs[:, 0]).all()
-    # the model's own labelling when it was right
-    cand = {f: d.apply(lm[sides.permutation(f)]) for f in cand}
-    assert sides.choose_flips(cand, truth, 100.0)[0] == (False, False)
-
-
-def test_side_choice_falls_back_on_appearance_when_continuity_is_even(rng):
-    cand = _labellings(rng)
-    # a prediction midway between the sides: continuity cannot tell
-    pred = 0.5 * (cand[(False, False)] + cand[(True, True)])
-    upper_l = [J["shoulder_l"], J["elbow_l"], J["wrist_l"]]
-
-    def appearance(joints, group):
-        # the frame-one template of the left arm matches only where the model put "right"
-        on_right = np.allclose(joints[upper_l], cand[(True, True)][upper_l])
-        return 0.5 if on_right else 3.0
-    flips, _ = sides.choose_flips(cand, pred, 100.0, appearance)
-    assert flips[0] is True
-
-
 # -- crop, fuse, bones, update --------------------------------------------------------------------
 
 def test_crop_is_centred_on_the_hips_and_turned_to_the_body():
@@ -179,6 +147,28 @@ def test_update_trusts_confident_joints_and_stops_lost_ones():
     before = kalmans[0].velocity
     steps.update(kalmans, state, 1.0)
     assert np.hypot(*kalmans[0].velocity) < np.hypot(*before)
+
+
+
+def test_a_skipped_frame_is_fused_halfway_between_the_answers_either_side(rng):
+    before = rng.uniform(0, 200, (len(JOINTS), 2))
+    after = rng.uniform(0, 200, (len(JOINTS), 2))
+    xyz_before = rng.normal(0, 0.3, (len(JOINTS), 3))
+    xyz_after = rng.normal(0, 0.3, (len(JOINTS), 3))
+    prev = steps.FrameState(3, before, landmarks=object(), cue_l=before,
+                            rel_l=np.full(len(JOINTS), 0.9))
+    ahead = steps.Reading(presence=0.7, landmarks=object(), flips=(True, False),
+                          cue_l=after, rel_l=np.full(len(JOINTS), 0.6), xyz=xyz_after)
+    mid = steps.halfway(prev, 0.95, xyz_before, ahead)
+    np.testing.assert_allclose(mid.cue_l, 0.5 * (before + after))
+    np.testing.assert_allclose(mid.xyz, 0.5 * (xyz_before + xyz_after))
+    np.testing.assert_allclose(mid.rel_l, 0.6)     # the less reliable answer's
+    assert mid.presence == 0.7 and mid.flips == (True, False) and not mid.refound
+    # the model's answer refused on either side: no landmark cue there, the lower presence
+    refused = steps.Reading(presence=0.2)
+    for mid in (steps.halfway(prev, 0.95, xyz_before, refused),
+                steps.halfway(steps.FrameState(3, before), 0.1, xyz_before, ahead)):
+        assert mid.cue_l is None and mid.xyz is None and mid.presence < 0.5
 
 
 # -- tracks.json ----------------------------------------------------------------------------------
@@ -337,9 +327,11 @@ def _run(source, markers, model, keyframes=None):
 
 
 def test_fused_tracker_follows_the_synthetic_walk(landmark_model, walk_case):
-    _run_obj, tracks = _run(open_video(walk_case.clip_path), read_markers(walk_case.markers_path),
-                            landmark_model)
+    run, tracks = _run(open_video(walk_case.clip_path), read_markers(walk_case.markers_path),
+                       landmark_model)
     assert _pck20(tracks.xy, _truth(walk_case)) >= 0.9
+    # the model ran on frames 1, 3, 5, 7, 9 and the last; the frames between were fused halfway
+    assert run.model_runs == 6
     assert tracks.model_presence.shape == (10,) and np.all(tracks.model_presence[1:] > 0.5)
     assert tracks.model_xyz.shape == (10, len(JOINTS), 3)
     # hips-centred metres: the pelvis at the origin, the body about a metre and a half tall
@@ -422,31 +414,6 @@ def _labellings(rng):
     d = JointDefinitions()
     return {f: d.apply(lm[sides.permutation(f)])
             for f in ((False, False), (True, False), (False, True), (True, True))}
-
-
-def _prediction_towards(cand, group, share):
-    """The model's own labelling, with side group ``group`` (0 upper, 1 lower) moved ``share``
-    of the way to its swapped labelling: (16, 2), a prediction that drifted towards the mirror."""
-    swapped = (True, False) if group == 0 else (False, True)
-    joints = sides.GROUPS[group][1]
-    pred = cand[(False, False)].copy()
-    pred[joints] = (1.0 - share) * cand[(False, False)][joints] + share * cand[swapped][joints]
-    return pred
-
-
-def test_a_model_that_persists_wins_back_a_close_choice(rng):
-    # random mirroring (overruled on about half the frames) earns the model nothing
-    np.testing.assert_allclose(sides.overrule_cost([0.5, 0.0]), sides.MODEL_PREFERENCE)
-    full = sides.MODEL_PREFERENCE + sides.PERSISTENT_PREFERENCE
-    half = sides.PERSISTENT_FROM + 0.5 * (1.0 - sides.PERSISTENT_FROM)
-    np.testing.assert_allclose(sides.overrule_cost([1.0, half]),
-                               [full, sides.MODEL_PREFERENCE + 0.5 * sides.PERSISTENT_PREFERENCE])
-    cand = _labellings(rng)
-    # legs crossing: the prediction sits a little nearer the swapped labelling of the legs
-    pred = _prediction_towards(cand, 1, 0.55)
-    assert sides.choose_flips(cand, pred, 100.0)[0][1] is True
-    # after many frames of overruling the model, its labelling wins the close call
-    assert sides.choose_flips(cand, pred, 100.0, overruled=[0.0, 1.0])[0][1] is False
 
 
 # -- keyframes against a model that is wrong for a stretch (a stand-in model: known answers) ------
@@ -540,28 +507,119 @@ def test_a_late_key_reaches_back_over_the_frames_before_it(walk_case):
     assert np.all(keyed[8:] < 0.1), keyed
 
 
-def test_a_key_on_one_joint_settles_its_side_group(rng):
-    cand = _labellings(rng)
-    # the prediction sits nearer the swapped labelling of the legs ...
-    pred = _prediction_towards(cand, 1, 0.8)
-    assert sides.choose_flips(cand, pred, 100.0)[0] == (False, True)
-    # ... but the artist's key on the left knee says the model's labelling is right
-    keys = {J["knee_l"]: cand[(False, False)][J["knee_l"]]}
-    assert sides.choose_flips(cand, pred, 100.0, keys=keys)[0] == (False, False)
-    # a key on the upper body leaves the legs' choice alone
-    keys = {J["wrist_l"]: cand[(False, False)][J["wrist_l"]]}
-    assert sides.choose_flips(cand, pred, 100.0, keys=keys)[0] == (False, True)
+
+def test_a_limb_key_near_the_model_corrects_that_frame_and_learns_no_offset(walk_case):
+    # the model is a tenth of a torso off the wrist on frame 5 alone, and the artist keys the
+    # true wrist there: a momentary error, not the artist's convention for the joint
+    truth = _truth(walk_case)
+    torso = np.hypot(*(truth[0, J["neck"]] - truth[0, J["pelvis"]]))
+    source = _Frames(walk_case.clip_path)
+    model = TruthModel(source, truth, (5,), shift=(0.1 * torso, 0.0))
+    keys = {5: {"wrist_l": truth[4, J["wrist_l"]].tolist()}}
+    _run_obj, tracks = _run(source, read_markers(walk_case.markers_path), model, keys)
+    err = np.hypot(*(tracks.xy[:, J["wrist_l"]] - truth[:, J["wrist_l"]]).T) / torso
+    assert err[4] == pytest.approx(0.0, abs=1e-9)
+    # where the model is right again, so is the wrist: no offset was learned from the key
+    assert np.all(err[6:] < 0.03), err
+
+# -- the side chain -------------------------------------------------------------------------------
+
+def _legs_at(cand, left_x, right_x):
+    """cand with the lower group's left and right joints moved to x = left_x and right_x px."""
+    out = {f: c.copy() for f, c in cand.items()}
+    lower = sides.GROUPS[1][1]
+    for f, c in out.items():
+        # under a labelling that swaps the legs, the left joints carry the right leg's place
+        lx, rx = (right_x, left_x) if f[1] else (left_x, right_x)
+        c[lower[:3], 0] = lx
+        c[lower[3:], 0] = rx
+    return out
 
 
-def test_the_models_last_answer_keeps_the_sides_where_the_prediction_drifted(rng):
+def test_the_side_chain_undoes_a_mirrored_answer_and_follows_the_model_back(rng):
+    lm = _landmarks(rng)
+    d = JointDefinitions()
+    truth = d.apply(lm)
+
+    def cand_of(points):
+        return {f: d.apply(points[sides.permutation(f)])
+                for f in ((False, False), (True, False), (False, True), (True, True))}
+    chain = sides.SideChain(cand_of(lm), truth, 100.0)
+    assert chain.flips() == (False, False)
+    # the model read the figure front as back for a frame: both groups overrule it
+    flips, proposal = chain.propose(cand_of(lm[MIRROR]), 100.0)
+    assert flips == (True, True) and not chain.swaps(proposal).any()
+    assert chain.commit(proposal, 1) == []
+    # ... and it is right again on the next: its labelling is taken, nothing relabelled
+    flips, proposal = chain.propose(cand_of(lm), 100.0)
+    assert flips == (False, False) and not chain.swaps(proposal).any()
+    assert chain.commit(proposal, 2) == []
+    # a mirror the model keeps, starting with a jump to the other side, holds frame after frame
+    for row in range(3, 13):
+        flips, proposal = chain.propose(cand_of(lm[MIRROR]), 100.0)
+        assert flips == (True, True), row
+        assert chain.commit(proposal, row) == []
+
+
+def test_a_close_swap_is_won_back_and_the_frames_since_relabelled(rng):
+    base = _labellings(rng)
+    start = _legs_at(base, 220.0, 180.0)
+    chain = sides.SideChain(start, start[(False, False)], 100.0)
+    # the legs cross: on frame 1 the model's answer has them just past each other, its
+    # labelling (right) further from the last frame than the swapped one
+    flips, proposal = chain.propose(_legs_at(base, 195.0, 205.0), 100.0)
+    assert flips == (False, True)
+    chain.commit(proposal, 1)
+    # then they run on apart, the model's answers smooth: the two paths since frame 1 cost the
+    # same but for the model's word, so some frames on the best path swaps back there
+    rows, swapped_at = [], None
+    for row, step in enumerate(range(1, 30), start=2):
+        flips, proposal = chain.propose(_legs_at(base, 195.0 - 15 * step, 205.0 + 15 * step),
+                                        100.0)
+        swaps = chain.swaps(proposal)
+        rows = chain.commit(proposal, row)
+        if swaps.any():
+            swapped_at = row
+            break
+        assert flips == (False, True), row
+    assert swapped_at is not None and swapped_at <= 20
+    assert list(swaps) == [False, True] and flips == (False, False)
+    # every frame since the close call is relabelled, and only those, for the legs alone
+    assert sorted(r for first, last, g in rows for r in range(first, last + 1)) \
+        == list(range(1, swapped_at))
+    assert {g for _f, _l, g in rows} == {1}
+
+
+def test_keys_on_a_limb_settle_its_side_group(rng):
+    base = _labellings(rng)
+    start = _legs_at(base, 220.0, 180.0)
+    chain = sides.SideChain(start, start[(False, False)], 100.0)
+    # the model's answer has the legs crossed: continuity says it swapped them
+    crossed = _legs_at(base, 185.0, 215.0)
+    assert chain.propose(crossed, 100.0)[0] == (False, True)
+    # ... but the artist's keys on the left leg say the model's labelling is right
+    leg = [J[n] for n in ("hip_l", "knee_l", "ankle_l")]
+    keys = {j: crossed[(False, False)][j] for j in leg}
+    assert chain.propose(crossed, 100.0, keys=keys)[0] == (False, False)
+    # one key is a strong vote, not the last word: the model may have confused that joint alone
+    keys = {J["knee_l"]: crossed[(False, False)][J["knee_l"]]}
+    flips, (cost, _back, _chosen, _c) = chain.propose(crossed, 100.0, keys=keys)
+    unkeyed = chain.propose(crossed, 100.0)[1][0]
+    assert flips == (False, True) and cost[1, 1] - cost[1, 0] > unkeyed[1, 1] - unkeyed[1, 0]
+    # keys on the upper body leave the legs' choice alone
+    keys = {J["wrist_l"]: crossed[(False, False)][J["wrist_l"]]}
+    assert chain.propose(crossed, 100.0, keys=keys)[0] == (False, True)
+
+
+def test_the_side_chain_falls_back_on_appearance_when_continuity_is_even(rng):
     cand = _labellings(rng)
-    # a few poor answers pulled the prediction of the arms most of the way to their mirror ...
-    pred = _prediction_towards(cand, 0, 0.65)
-    upper = sides.GROUPS[0][1]
-    assert sides.choose_flips(cand, pred, 100.0)[0] == (True, False)
-    # ... but the model's answers ran on smoothly: its last answer lies where this one does
-    prev_cue = cand[(False, False)] + rng.normal(0.0, 2.0, pred.shape)
-    assert sides.choose_flips(cand, pred, 100.0, prev_cue=prev_cue)[0] == (False, False)
-    # a last answer with no landmark in the group (refused) casts no vote
-    prev_cue[upper[0]] = np.nan
-    assert sides.choose_flips(cand, pred, 100.0, prev_cue=prev_cue)[0] == (True, False)
+    # the last frame midway between the sides: continuity cannot tell
+    chain = sides.SideChain(cand, 0.5 * (cand[(False, False)] + cand[(True, True)]), 100.0)
+    upper_l = [J["shoulder_l"], J["elbow_l"], J["wrist_l"]]
+
+    def appearance(joints, group):
+        # the frame-one template of the left arm matches only where the model put "right"
+        on_right = np.allclose(joints[upper_l], cand[(True, True)][upper_l])
+        return 0.5 if on_right else 3.0
+    assert chain.propose(cand, 100.0)[0][0] is False   # the model's word breaks the tie
+    assert chain.propose(cand, 100.0, appearance=appearance)[0][0] is True

@@ -5,12 +5,16 @@ tracks.json    {"image_size": [W, H], "fps": 30, "frames": [1, ..., N],
                 "joints": {name: {"xy": [[x, y], ...], "confidence": [c, ...]}},
                 optional, written by the fused tracker (core.tracks.fusion):
                 "model_presence": [p or null, ...],      the landmark model's pose presence
-                                                         per frame (null: not run there)
+                                                         per frame (null: not run there; on a
+                                                         frame it skipped, the lower of the
+                                                         frames either side)
                 "model_3d": {"units": "m", "joints": {name: [[X, Y, Z] or null, ...]}}}
                                                          the model's 3D of our 16 joints per
                                                          frame: hips-centred metres, x right,
                                                          y down, z away from the camera, sides
-                                                         as in "joints" (null: no model there)
+                                                         as in "joints" (null: no model there;
+                                                         on a frame it skipped, halfway between
+                                                         the frames either side)
 skeleton.json  {"frames": [...], "units": "m", "camera": {"focal_px": f, "principal_point": [cx, cy]},
                 "joints": {name: [[X, Y, Z], ...]}}
 
@@ -53,8 +57,10 @@ class Tracks:
     frames: (F,) int64, 1-based frame numbers; xy: (F, 16, 2) float64, pixels;
     confidence: (F, 16) float64 in [0, 1]; image_size: (W, H); fps: float;
     model_presence: (F,) float64 or None, the landmark model's pose presence (NaN where it was
-    not run); model_xyz: (F, 16, 3) float64 or None, the model's 3D of our joints in metres,
-    hips-centred, image axes (x right, y down, z away from the camera), NaN where absent.
+    not run; on a frame the fused tracker skipped, the lower of the frames either side);
+    model_xyz: (F, 16, 3) float64 or None, the model's 3D of our joints in metres, hips-centred,
+    image axes (x right, y down, z away from the camera), NaN where absent (halfway between the
+    frames either side on a frame the fused tracker skipped).
     """
     image_size: tuple
     fps: float

@@ -32,6 +32,10 @@ MAX_ROWS, MAX_COLS = 16, 8
 # low-confidence runs of at most MAX_GAP frames are interpolated (section 3.2)
 INTERPOLATE_BELOW = 0.25
 MAX_GAP = 6
+# the model runs on every MODEL_STRIDE-th frame; a frame between is fused with the
+# model's answers on the frames either side of it (the model's forward pass is most of a
+# frame's time)
+MODEL_STRIDE = 2
 # a key reaches back over at most KEY_SPREAD frames before it (tracked again backwards)
 KEY_SPREAD = 10
 # a keyed joint's correction (the key minus where the landmarks put it) is carried on to the
@@ -42,6 +46,12 @@ KEY_HOLD = 8.0
 # lengths of the landmarks' place for it (the artist's own convention for the joint); a key
 # further off corrects the model's error on that frame, which the carried correction holds
 RELEARN_GATE = 0.2
+# the joints whose relation a key re-learns: those the artist places by convention (the head,
+# neck, chest and pelvis have no landmark; mocap shoulders and hips sit elsewhere than the
+# model's). An elbow, wrist, knee or ankle is its landmark's own point: a key there corrects
+# the model's error on that frame alone
+RELEARNED = frozenset(JOINT_INDEX[n] for n in ("head_top", "neck", "chest", "pelvis",
+                                              "shoulder_l", "shoulder_r", "hip_l", "hip_r"))
 
 
 def hold_weight(frames):
@@ -131,8 +141,6 @@ class FusedRun:
         self.definitions = JointDefinitions()
         self.prev = FrameState(self.first, xy.copy(), xy=xy.copy(), conf=np.ones(len(JOINTS)))
         self.lost = 0
-        self.overruled = np.zeros(len(sides.GROUPS))  # share of recent frames each group
-        #                                               overruled the model's labelling
         self.held = xy.copy()   # each joint where it was last held with confidence
         # each joint's correction carried from its last key (px) and that key's frame
         self.carry = np.zeros((len(JOINTS), 2))
@@ -141,9 +149,16 @@ class FusedRun:
         lm = self._run_model(image, self.good_crop)
         presence, xyz = np.nan, None
         if lm is not None:
-            flips, lm, _cue, _rel = steps.read_landmarks(lm, self.definitions, xy)
+            # the labelling nearest the markers (the definitions still place each joint at its
+            # landmarks), then the definitions learned under it, and the chain started there
+            raw = lm
+            nearest = sides.SideChain(steps.landmark_candidates(raw, self.definitions), xy,
+                                      self.torso0)
+            lm = steps.relabel(raw, sides.permutation(nearest.flips()))
             self.definitions.learn(lm.xy, xy)
             presence, xyz = lm.pose_presence, steps.model_xyz(lm)
+            self.chain = sides.SideChain(steps.landmark_candidates(raw, self.definitions), xy,
+                                         self.torso0)
         self.prev.landmarks = lm
         keyed = np.zeros(len(JOINTS), bool)
         keyed[list(self.keyframes.get(self.first, {}))] = True
@@ -158,7 +173,7 @@ class FusedRun:
 
     def _appearance(self, work, offset):
         """callable(joints (16, 2), group) -> the mean relative D of the group's limb blocks
-        placed on the joints (``sides.choose_flips``)."""
+        placed on the joints (``sides.SideChain.propose``)."""
         def relative_d(joints, group):
             ds = []
             for j in group:
@@ -175,19 +190,15 @@ class FusedRun:
             return float(np.mean(ds)) if ds else 0.0
         return relative_d
 
-    def _track(self, number, image):
-        prev = self.prev
-        state = FrameState(number, steps.predict(self.kalmans))
-        pred = state.pred
+    def _read(self, number, image, pred, prev):
+        """Crop around the prediction pred (16, 2), run the model, choose the sides and take or
+        refuse the answer as a whole (the body gate); ``prev``: the last fused frame's state.
+        Updates the run's lost count, crop and side chain. Returns a ``steps.Reading``."""
         torso = torso_of(prev.xy)
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
-        motion = np.hypot(*(pred - prev.xy).T)
-        refound = False
-        # the model runs on every frame (carrying frames between runs by the prediction alone
-        # scored clearly worse on the bench)
-        state.crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
+        state_crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
                                      self.lost)
-        lm = self._run_model(image, state.crop)
+        lm = self._run_model(image, state_crop)
         if self.lost > 0:
             # while lost, the crop the prediction implies is tried too: the track often still
             # holds the body where the model's presence dipped, and the grown crop around
@@ -195,15 +206,20 @@ class FusedRun:
             near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0)
             other = self._run_model(image, near)
             if other.pose_presence > lm.pose_presence:
-                lm, state.crop = other, near
-        presence = lm.pose_presence   # recorded whether or not the answer is taken
+                lm = other
+        # the presence is recorded whether or not the answer is taken
+        reading = steps.Reading(presence=lm.pose_presence)
         fixed = self.keyframes.get(number, {})
         correction = self._correction(number)
-        flips, lm, cue, rel = steps.read_landmarks(lm, self.definitions, pred,
-                                                   self._appearance(work, offset), prev.xy,
-                                                   self.overruled,
-                                                   keys=fixed, correction=correction,
-                                                   prev_cue=prev.cue_l)
+        candidates = steps.landmark_candidates(lm, self.definitions, correction)
+        flips, proposal = self.chain.propose(candidates, torso_of(pred), fixed or None,
+                                             self._appearance(work, offset))
+        # the chain's best path may say the track kept the mirrored labelling of a group
+        swapped = self.chain.swaps(proposal)
+        if swapped.any():
+            self._swap_groups(swapped, pred, prev)
+        lm = steps.relabel(lm, sides.permutation(flips))
+        cue, rel = candidates[flips].copy(), steps.landmark_reliability(lm)
         if correction is not None:
             # where the model's own answer lies nearer the prediction than the corrected one,
             # the model has come back: the key's correction is dropped
@@ -218,18 +234,64 @@ class FusedRun:
                   np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
         # a lost body is looked for ever wider around where it was last held
         if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
-            state.landmarks, state.flips, state.cue_l, state.rel_l = lm, flips, cue, rel
-            # overruled share <- (1 - rate) share + rate [flipped]
-            self.overruled += sides.OVERRULED_RATE * (np.array(flips, float) - self.overruled)
+            reading.landmarks, reading.flips, reading.cue_l, reading.rel_l = lm, flips, cue, rel
+            reading.xyz = steps.model_xyz(lm)
             # the crop the landmarks' own body implies, for the next frames
             self.good_crop = steps.crop_for(cue)
-            refound = self.lost > 0
-            if refound:
-                # re-found: the gates open around the model's answer
-                motion = np.maximum(motion, np.hypot(*(cue - pred).T))
+            reading.refound = self.lost > 0
             self.lost = 0
+            relabel = self.chain.commit(proposal, number - self.first, fixed or None)
+            if not self.backward:   # a copy tracking backwards keeps no rows of its own
+                for first, last, g in relabel:
+                    self._relabel_rows(first, last, g)
         else:
             self.lost += 1
+            if swapped.any():
+                self._swap_groups(swapped, pred, prev)   # undone: the answer was refused
+        return reading
+
+    def _swap_groups(self, groups, pred, prev):
+        """Swap the left and right joints of the side groups ``groups`` (n_groups,) bool in the
+        track's state (filters, prediction pred, the last frame prev, held places, carried
+        corrections): the side chain found the track on the mirrored labelling."""
+        for g in np.flatnonzero(groups):
+            joints = sides.GROUPS[g][1]
+            half = len(joints) // 2
+            for a, b in zip(joints[:half], joints[half:]):
+                for arr in (pred, prev.xy, prev.cue_l, self.held, self.carry, self.carry_frame):
+                    arr[[a, b]] = arr[[b, a]]
+                self.kalmans[a], self.kalmans[b] = self.kalmans[b], self.kalmans[a]
+
+    def _relabel_rows(self, first, last, g):
+        """Swap the left and right joints of side group g in the stored rows first..last."""
+        joints = sides.GROUPS[g][1]
+        half = len(joints) // 2
+        pairs = list(zip(joints[:half], joints[half:]))
+        for row in range(max(first, 1), last + 1):
+            for arr in (self.xy[row], self.confidence[row], self.keyed[row], self.xyz[row]):
+                for a, b in pairs:
+                    arr[[a, b]] = arr[[b, a]]
+
+    def _track(self, number, image, reading=None):
+        """Fuse one frame: predict, the model's Reading (run here unless given: a frame the
+        model skipped, or the frame after it, read ahead), the blocks, fuse, update."""
+        prev = self.prev
+        state = FrameState(number, steps.predict(self.kalmans))
+        pred = state.pred
+        if reading is None:
+            reading = self._read(number, image, pred, prev)
+        torso = torso_of(prev.xy)
+        work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
+        motion = np.hypot(*(pred - prev.xy).T)
+        fixed = self.keyframes.get(number, {})
+        presence = reading.presence
+        if reading.cue_l is not None:
+            state.landmarks, state.flips = reading.landmarks, reading.flips
+            state.cue_l, state.rel_l = reading.cue_l, reading.rel_l
+        refound = reading.refound
+        if refound:
+            # re-found: the gates open around the model's answer
+            motion = np.maximum(motion, np.hypot(*(state.cue_l - pred).T))
         xy = state.xy
         for stage in FUSE_STAGES:
             # the blocks search from the prediction (carried by the fused parent), so they are
@@ -276,8 +338,8 @@ class FusedRun:
         steps.adapt_blocks(self.parts, work, offset, state, ADAPT_RATE)
         s = steps.body_scale(xy, self.longest) / self.scale0
         self.scale = float(np.clip(s, self.scale * 0.97, self.scale * 1.03))
-        xyz = steps.model_xyz(state.landmarks) if state.landmarks is not None else None
-        self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence, xyz)
+        self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence,
+                     reading.xyz)
         self.prev = state
         if fixed and not self.backward:
             self._track_back(state, list(fixed))
@@ -306,7 +368,7 @@ class FusedRun:
         back.definitions = copy.deepcopy(self.definitions)
         back.prev = copy.deepcopy(state)
         back.held = self.held.copy()
-        back.overruled = self.overruled.copy()
+        back.chain = copy.deepcopy(self.chain)
         back.carry, back.carry_frame = self.carry.copy(), self.carry_frame.copy()
         back.frames, back.xy, back.confidence, back.keyed = [], [], [], []
         back.presence, back.xyz = [], []
@@ -348,24 +410,28 @@ class FusedRun:
                 part.typical_d = 0.9 * part.typical_d + 0.1 * min(d, 2.0 * part.typical_d)
 
     def _take_key(self, state, fixed):
-        """A keyframe: its joints have overridden both cues. Each keyed joint's relation to the
-        landmarks is learned again from it where the key lies within RELEARN_GATE of the
-        landmarks' place for it, and what is left of its correction (the key minus the
-        landmarks' place under the relations now held) is carried on (``_correction``)."""
+        """A keyframe: its joints have overridden both cues. Each keyed joint of RELEARNED has
+        its relation to the landmarks learned again from it where the key lies within
+        RELEARN_GATE of the landmarks' place for it; what is left of each keyed joint's
+        correction (the key minus the landmarks' place under the relations now held) is carried
+        on (``_correction``); the frame's landmark cue of a keyed joint becomes its key."""
         lm = state.landmarks
         if lm is None:
             return
         keyed = list(fixed)
         torso = torso_of(state.xy)
         placed = self.definitions.apply(lm.xy)   # the landmarks' own place, no correction
-        near = [j for j in keyed
-                if np.hypot(*(placed[j] - state.xy[j])) <= RELEARN_GATE * torso]
+        near = [j for j in keyed if j in RELEARNED
+                and np.hypot(*(placed[j] - state.xy[j])) <= RELEARN_GATE * torso]
         if near:
             self.definitions.learn(lm.xy, state.xy, near)
         placed = self.definitions.apply(lm.xy)
         for j in keyed:
             self.carry[j] = state.xy[j] - placed[j]
             self.carry_frame[j] = state.number
+        # the frame's landmark cue as the next frames see it (the model's continuity, a
+        # skipped frame's halfway cue): the keyed joints where the key put them
+        state.cue_l[keyed] = state.xy[keyed]
 
     def _append(self, number, xy, conf, keyed, presence, xyz):
         self.frames.append(number)
@@ -377,17 +443,48 @@ class FusedRun:
 
     # -- public ------------------------------------------------------------------------------
 
+    def _skips(self, number):
+        """Whether the model skips frame ``number`` (``MODEL_STRIDE``): never on a key, on the
+        clip's last frame, while the person is lost or right after a skipped frame."""
+        return (MODEL_STRIDE > 1 and not self.backward and number < self.last
+                and number not in self.keyframes
+                and self.lost == 0 and self.prev.landmarks is not None
+                and (number - self.first) % MODEL_STRIDE != 0)
+
+    def _keep_recent(self, number, image):
+        """Keep the frames a key ahead may track again backwards (``_track_back``)."""
+        if any(0 < f - number <= KEY_SPREAD for f in self._key_frames):
+            self.recent.append((number, image))
+        else:
+            self.recent.clear()
+
     def steps(self):
-        """Track frame after frame; yields (done, total) after each frame."""
+        """Track frame after frame; yields (done, total) after each frame read (a frame the
+        model skips is fused with the next one)."""
+        skipped = None
         for number, image in self.source.frames(self.first, self.last):
             if not self.started:
                 self._start(image)
+            elif skipped is None and self._skips(number):
+                skipped = (number, image)
+                yield len(self.frames), self.total
+                continue
+            elif skipped is not None:
+                # the next frame is read ahead (its crop from the prediction two frames on),
+                # so the skipped frame gets the model's answers on both sides of it
+                ahead = copy.deepcopy(self.kalmans)
+                steps.predict(ahead)
+                after = self._read(number, image, steps.predict(ahead), self.prev)
+                if after.landmarks is None:
+                    self.lost += 1   # the skipped frame had no answer either
+                self._track(*skipped, reading=steps.halfway(self.prev, self.presence[-1],
+                                                            self.xyz[-1], after))
+                self._keep_recent(*skipped)
+                skipped = None
+                self._track(number, image, reading=after)
             else:
                 self._track(number, image)
-            if any(0 < f - number <= KEY_SPREAD for f in self._key_frames):
-                self.recent.append((number, image))
-            else:
-                self.recent.clear()
+            self._keep_recent(number, image)
             yield len(self.frames), self.total
 
     def result(self):

@@ -1,24 +1,34 @@
-"""Which of the model's sides is the person's left: chosen on every frame by the tracker.
+"""Which of the model's sides is the person's left: a chain over the frames, per side group.
 
 The model says which side is left, but on faceless or turning figures it reads front as back
-and mirrors the body on many frames. Its word is therefore one vote among four, per group of
-landmarks (the upper body: face, shoulders, arms; the lower body: hips, legs):
-- continuity: how far the group's joints would lie from the tracker's prediction or the last
-  frame (in torso lengths, squared and capped so one wild joint cannot decide; the shoulders and
-  hips, which move least, weigh most);
-- appearance, where continuity leaves the choice close: the morph-block difference D of the
-  group's limb blocks, placed on the joints, against their frame-one colour models (each side's
-  own templates), relative to its typical D;
-- the model's own continuity: how far the group's joints would lie from the previous frame's
-  landmark cue (the model's answer there, under the labelling chosen there). The prediction
-  carries the tracker's own errors: after a few frames of poor answers it can sit nearer the
-  mirrored labelling than the true one, and a choice made on it alone then swaps the sides for
-  good while the model's answers run on smoothly. The model's last answer carries none of them;
-- the model's own labelling, a small preference that only breaks ties, growing where the
-  model has kept saying the opposite of the tracker for many frames (``overrule_cost``).
-On a keyframe the artist's keyed joints vote too, far above the rest: a key on one joint of a
-group settles the labelling of the whole group there.
+and mirrors the body on many frames, and its answers are poor on some frames. Its word is
+therefore weighed against continuity, for each group of landmarks apart (the upper body:
+face, shoulders, arms; the lower body: hips, legs), by a two-state chain (``SideChain``) over
+the frames whose answers were taken. State 1 of a group on a frame swaps the model's labelling
+there. A path of states costs:
+- continuity: how far each labelled joint moved from the last answer's joints under the
+  previous state (torso lengths, squared and capped so one wild joint cannot decide; the
+  shoulders and hips, which move least, weigh most). It is measured between the model's
+  answers, never against the tracker's prediction, which carries the tracker's own errors:
+  after a few poor answers a prediction can sit nearer the mirrored labelling than the true
+  one, and a choice made on it swaps the sides for good;
+- the model's word: CHAIN_PREFERENCE for every frame that overrules it;
+- the artist's keys: each keyed joint's distance to its key, at KEY_WEIGHT times a joint's
+  continuity. A key on a whole limb settles its group's labelling on its frame; a single key
+  is a strong vote but not the last word (the model may have confused that one joint alone,
+  the wrists as the hands cross, where swapping the whole group would be wrong);
+- appearance, where the rest leaves the choice close: the morph-block difference D of the
+  group's limb blocks, placed on the joints, against their frame-one colour models (each
+  side's own templates), relative to its typical D.
+The best path is kept by dynamic programming (Viterbi). A swap that continuity barely chose
+(limbs crossing) costs no more than the answers around it, so the model's word, frame after
+frame, wins it back: the best path then swaps back on the frame of the close call, and the
+frames since (up to CHAIN_WINDOW) are relabelled. A mirror the model makes at once (its answer
+jumps to the other side) is a large continuity cost, and holds.
 """
+
+from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,10 +49,6 @@ GROUPS = (
 CONTINUITY_CAP = 1.0       # torso lengths: beyond this a joint counts as this far
 CONTINUITY_SCALE = 0.25    # torso lengths: the distance that costs 1
 APPEARANCE_WEIGHT = 0.5    # cost per unit of relative D
-MODEL_PREFERENCE = 0.05    # cost of overruling the model's own labelling
-PERSISTENT_PREFERENCE = 30.0 # and its growth when the model persists (``overrule_cost``)
-PERSISTENT_FROM = 0.75
-OVERRULED_RATE = 1.0 / 15.0  # the running share's update rate per frame
 
 
 def permutation(flips):
@@ -58,37 +64,19 @@ def permutation(flips):
 # continuity weight of each group joint (the groups' order: root, middle, end joint per side):
 # the shoulders and hips move least and decide most
 CONTINUITY_WEIGHTS = np.array([3.0, 1.5, 1.0, 3.0, 1.5, 1.0])
-# appearance is looked at only where continuity leaves the choice this close (cost units)
+# appearance is looked at only where the rest leaves the choice this close (cost units)
 AMBIGUOUS = 4.0
 # a keyed joint's continuity weight (to its key), against CONTINUITY_WEIGHTS' 1-3
-KEY_WEIGHT = 20.0
-# the weight of the continuity to the model's previous answer, against the continuity to the
-# tracker's prediction (1)
-MODEL_CONTINUITY_WEIGHT = 0.5
+KEY_WEIGHT = 5.0
 
 
-def continuity_cost(joints, pred, torso, prev=None, weights=None):
-    """Sum over joints of min(|x - ref| / torso, cap)^2 / scale^2; joints, pred (K, 2); ref the
-    nearer of the prediction and, when given, the previous frame's joints prev (K, 2) (a
-    prediction that overshoots cannot then swap the sides)."""
-    d = np.hypot(*(joints - pred).T)
-    if prev is not None:
-        d = np.minimum(d, np.hypot(*(joints - prev).T))
+def continuity_cost(joints, ref, torso, weights=None):
+    """Sum over joints of w min(|x - ref| / torso, cap)^2 / scale^2; joints, ref (K, 2) px;
+    torso px; weights (K,) (default 1)."""
+    d = np.hypot(*(joints - ref).T)
     d = np.minimum(d / max(torso, 1e-6), CONTINUITY_CAP)
     w = np.ones(len(d)) if weights is None else weights
     return float(np.sum(w * (d / CONTINUITY_SCALE) ** 2))
-
-
-def overrule_cost(overruled):
-    """Extra cost (n_groups,) of overruling the model's labelling, from each group's running
-    share of recent frames on which it was overruled (``overruled`` (n_groups,) in [0, 1]):
-    MODEL_PREFERENCE, growing by up to PERSISTENT_PREFERENCE as that share rises from
-    PERSISTENT_FROM to 1. A model that mirrors at random is overruled on about half the frames
-    and gains nothing; one that keeps saying the opposite of the tracker for many frames (the
-    tracker swapped the legs when they crossed) wins back the next close choice."""
-    share = np.clip((np.asarray(overruled, np.float64) - PERSISTENT_FROM)
-                    / (1.0 - PERSISTENT_FROM), 0.0, 1.0)
-    return MODEL_PREFERENCE + PERSISTENT_PREFERENCE * share
 
 
 def key_cost(joints, keys, group, torso):
@@ -101,39 +89,115 @@ def key_cost(joints, keys, group, torso):
     return KEY_WEIGHT * continuity_cost(joints[keyed], target, torso)
 
 
-def choose_flips(candidates, pred, torso, appearance=None, prev=None, overruled=None,
-                 keys=None, prev_cue=None):
-    """Pick each group's labelling.
+# -- the labelling as a chain over the model's answers ------------------------------------------
 
-    candidates: {flips tuple: (16, 2) joints under that labelling}, at least the labellings
-    that swap one group alone and none (each group's flip is chosen on its own joints);
-    pred: (16, 2) the prediction; torso: px; appearance: None or callable(joints (16, 2),
-    group joints list) -> relative D (float, 1 = typical); prev: None or (16, 2) the previous
-    frame's joints (``continuity_cost``); overruled: None or (n_groups,) the running share of
-    frames each group's labelling overruled the model (``overrule_cost``); keys: None or
-    {joint index: (2,) px} the artist's keyed joints on this frame (``key_cost``); prev_cue:
-    None or (16, 2) the previous frame's landmark cue (NaN where it had none; a group with a
-    NaN joint there gets no such vote).
-    Returns (flips tuple of bool, costs (n_groups, 2)).
+# the cost of a labelling that overrules the model's own, per frame
+CHAIN_PREFERENCE = 0.5
+# how many frames back a choice can still be revised (frames kept per group)
+CHAIN_WINDOW = 60
+
+
+def _single(g, flip):
+    """The candidates key that flips group g alone (or none)."""
+    return tuple(flip if k == g else False for k in range(len(GROUPS)))
+
+
+@dataclass
+class _Entry:
+    row: int            # the frame's row in the run
+    chosen: np.ndarray  # (n_groups,) int: the labelling kept for the frame
+    back: np.ndarray    # (n_groups, 2) int: each labelling's best predecessor
+    keyed: bool = False  # a keyframe: the artist's word, never relabelled, nor what lies before
+
+
+class SideChain:
+    """Each side group's labelling as a two-state chain over the frames whose answers were
+    taken (module docstring), solved forwards by dynamic programming:
+
+        V_t(s) = min_p [V_(t-1)(p) + continuity(x_t(s), x_(t-1)(p))] + u_t(s)
+
+    x_t(s): the group's joints under state s on frame t; u_t(s): CHAIN_PREFERENCE where s
+    overrules the model, the keys, appearance. Each frame keeps every state's best predecessor
+    for CHAIN_WINDOW frames, so a best path that changed its mind names the frames to relabel.
+
+    candidates: {flips tuple: (16, 2) px} our joints under each labelling on frame one;
+    markers (16, 2) px: the frame-one joints; torso px.
     """
-    costs = np.zeros((len(GROUPS), 2))
-    extra = overrule_cost(np.zeros(len(GROUPS)) if overruled is None else overruled)
-    for g, (_idx, group) in enumerate(GROUPS):
-        for flip in (False, True):
-            key = tuple(flip if k == g else False for k in range(len(GROUPS)))
-            joints = candidates[key]
-            cost = continuity_cost(joints[group], pred[group], torso,
-                                   None if prev is None else prev[group], CONTINUITY_WEIGHTS)
-            if prev_cue is not None and np.all(np.isfinite(prev_cue[group])):
-                cost += MODEL_CONTINUITY_WEIGHT * continuity_cost(
-                    joints[group], prev_cue[group], torso, None, CONTINUITY_WEIGHTS)
-            if flip:
-                cost += extra[g]
-            if keys:
-                cost += key_cost(joints, keys, group, torso)
-            costs[g, int(flip)] = cost
-        if appearance is not None and abs(costs[g, 1] - costs[g, 0]) < AMBIGUOUS:
-            for flip in (False, True):
-                key = tuple(flip if k == g else False for k in range(len(GROUPS)))
-                costs[g, int(flip)] += APPEARANCE_WEIGHT * appearance(candidates[key], group)
-    return tuple(bool(c[1] < c[0]) for c in costs), costs
+
+    def __init__(self, candidates, markers, torso):
+        self.cost = np.zeros((len(GROUPS), 2))
+        self.last = [[None, None] for _ in GROUPS]
+        for g, (_idx, group) in enumerate(GROUPS):
+            for s in (0, 1):
+                joints = candidates[_single(g, bool(s))][group]
+                self.cost[g, s] = continuity_cost(joints, markers[group], torso,
+                                                  CONTINUITY_WEIGHTS)
+                self.last[g][s] = joints.copy()
+        self.cost -= self.cost.min(axis=1, keepdims=True)
+        self.chosen = np.argmin(self.cost, axis=1)
+        self.history = deque([_Entry(0, self.chosen.copy(), np.zeros((len(GROUPS), 2), int))],
+                             maxlen=CHAIN_WINDOW)
+
+    def flips(self):
+        """The labelling kept on the last frame: (n_groups,) tuple of bool."""
+        return tuple(bool(c) for c in self.chosen)
+
+    def propose(self, candidates, torso, keys=None, appearance=None):
+        """The labelling of a new answer: (flips tuple, the proposal for ``swaps`` and
+        ``commit``). candidates: {flips tuple: (16, 2) px} our joints under each labelling;
+        torso px; keys: None or {joint index: (2,) px} the frame's keyed joints; appearance:
+        None or callable(joints (16, 2), group joints) -> relative D (1 = typical)."""
+        new = np.zeros((len(GROUPS), 2))
+        back = np.zeros((len(GROUPS), 2), int)
+        for g, (_idx, group) in enumerate(GROUPS):
+            for s in (0, 1):
+                joints = candidates[_single(g, bool(s))]
+                # V_t(s) = min_p [V_(t-1)(p) + continuity(x_t(s), x_(t-1)(p))] + u_t(s)
+                via = [self.cost[g, p] + continuity_cost(joints[group], self.last[g][p], torso,
+                                                         CONTINUITY_WEIGHTS)
+                       for p in (0, 1)]
+                back[g, s] = int(np.argmin(via))
+                new[g, s] = min(via) + (CHAIN_PREFERENCE if s else 0.0)
+                if keys:
+                    new[g, s] += key_cost(joints, keys, group, torso)
+            if appearance is not None and abs(new[g, 1] - new[g, 0]) < AMBIGUOUS:
+                for s in (0, 1):
+                    new[g, s] += APPEARANCE_WEIGHT * appearance(candidates[_single(g, bool(s))],
+                                                                group)
+        chosen = np.argmin(new, axis=1)
+        return tuple(bool(c) for c in chosen), (new, back, chosen, candidates)
+
+    def swaps(self, proposal):
+        """(n_groups,) bool: groups whose best path says the last frame kept the wrong
+        labelling (the track there is mirrored)."""
+        _new, back, chosen, _c = proposal
+        return np.array([back[g, chosen[g]] != self.chosen[g] for g in range(len(GROUPS))])
+
+    def commit(self, proposal, row, keys=None):
+        """Take the proposal for the frame at ``row`` (keys: the frame's keyed joints
+        {joint index: (2,) px}, which the next frame's continuity is measured from, in place
+        of the answer); returns [(first row, last row, group)] of earlier frames to relabel
+        (their kept labelling was not the best path's; never a keyframe nor a frame before
+        one)."""
+        new, back, chosen, candidates = proposal
+        relabel = []
+        for g in range(len(GROUPS)):
+            state = back[g, chosen[g]]
+            entries = list(self.history)
+            for k in range(len(entries) - 1, 0, -1):
+                entry = entries[k]
+                if entry.chosen[g] == state or entry.keyed:
+                    break
+                relabel.append((entries[k - 1].row + 1, entry.row, g))
+                entry.chosen[g] = state
+                state = entry.back[g, state]
+        self.cost = new - new.min(axis=1, keepdims=True)
+        for g, (_idx, group) in enumerate(GROUPS):
+            for s in (0, 1):
+                self.last[g][s] = candidates[_single(g, bool(s))][group].copy()
+                for k, j in enumerate(group):
+                    if keys and j in keys:
+                        self.last[g][s][k] = keys[j]
+        self.chosen = chosen.copy()
+        self.history.append(_Entry(row, chosen.copy(), back, bool(keys)))
+        return relabel

@@ -3,11 +3,12 @@ the body's lasting state (``Body``), so each can be tested alone.
 
     predict        Kalman prediction of every joint (equations 1-2)
     crop_for       the model's crop from the prediction: turned to the body's axis, scaled
-    read_landmarks run the model, choose the sides, our joints from the landmarks
+    landmark_candidates  our joints from the model's landmarks, under each labelling
     measure_stage  morph-block matches of one stage's parts (equations 3-5)
     fuse_joint     landmark and block cue weighted by their reliabilities, gated
     check_bone     the bones keep their lengths within foreshortening
     update         Kalman update, colour-model adaptation, body scale
+    halfway        the model's answer on a frame it skipped, from the frames either side
 """
 
 from dataclasses import dataclass, field
@@ -67,15 +68,14 @@ STEP_RATIO = 0.1
 class FrameState:
     """What one frame's steps pass on (pixels of the full frame; (16, ...) rows in JOINTS order).
 
-    number: frame number; pred: (16, 2) the Kalman prediction; crop: Crop or None;
-    landmarks: Landmarks or None (relabelled to the person's sides); flips: per side group,
-    whether the model's labelling was swapped; cue_l, rel_l: (16, 2) landmark cue (NaN where
-    none) and its reliability (16,) in [0, 1]; cue_b, rel_b: the same for the block matches, d_b (16,) their D;
-    xy, conf: (16, 2) the fused joints and (16,) their confidence; keyed: (16,) bool.
+    number: frame number; pred: (16, 2) the Kalman prediction; landmarks: Landmarks or None
+    (relabelled to the person's sides); flips: per side group, whether the model's labelling
+    was swapped; cue_l, rel_l: (16, 2) landmark cue (NaN where none) and its reliability (16,)
+    in [0, 1]; cue_b, rel_b: the same for the block matches, d_b (16,) their D; xy, conf:
+    (16, 2) the fused joints and (16,) their confidence; keyed: (16,) bool.
     """
     number: int
     pred: np.ndarray
-    crop: object = None
     landmarks: object = None
     flips: tuple = (False, False)
     cue_l: np.ndarray = field(default_factory=lambda: np.full((N, 2), np.nan))
@@ -86,6 +86,37 @@ class FrameState:
     xy: np.ndarray = field(default_factory=lambda: np.full((N, 2), np.nan))
     conf: np.ndarray = field(default_factory=lambda: np.zeros(N))
     keyed: np.ndarray = field(default_factory=lambda: np.zeros(N, bool))
+
+
+@dataclass
+class Reading:
+    """The model's answer on one frame, as the fusion takes it: presence (float, recorded
+    whether or not the answer was taken); where taken: landmarks (Landmarks relabelled to the
+    person's sides, None on a frame the model skipped), flips, cue_l (16, 2) px, rel_l (16,),
+    xyz (16, 3) m; refound: the person was found again on this frame after being lost."""
+    presence: float
+    landmarks: object = None
+    flips: tuple = (False, False)
+    cue_l: np.ndarray = None
+    rel_l: np.ndarray = None
+    xyz: np.ndarray = None
+    refound: bool = False
+
+
+def halfway(prev, presence, xyz, after):
+    """The Reading of a frame the model skipped, between the last fused frame (its state prev,
+    its presence float and model 3D xyz (16, 3)) and the next frame's Reading ``after``: the
+    landmark cue and the model's 3D halfway between the two answers, the reliability and
+    presence the lower of the two; no landmark cue unless both answers were taken."""
+    reading = Reading(presence=min(presence, after.presence))
+    if prev.landmarks is None or after.landmarks is None:
+        return reading
+    reading.flips = after.flips
+    # x_s = (x_(s-1) + x_(s+1)) / 2: the motion over the two frames taken as uniform
+    reading.cue_l = 0.5 * (prev.cue_l + after.cue_l)
+    reading.rel_l = np.minimum(prev.rel_l, after.rel_l)
+    reading.xyz = 0.5 * (xyz + after.xyz)
+    return reading
 
 
 def torso_of(xy):
@@ -154,24 +185,16 @@ def relabel(lm, perm):
                    presence=lm.presence[perm], world=lm.world[perm])
 
 
-def read_landmarks(lm, definitions, pred, appearance=None, prev=None, overruled=None,
-                   keys=None, correction=None, prev_cue=None):
-    """The landmark cue from the model's answer lm (Landmarks): choose each side group's
-    labelling (``sides.choose_flips``; prev: the previous frame's joints or None; overruled:
-    the running share of frames each group overruled the model; keys: the frame's keyed
-    joints {joint index: (2,)} or None; prev_cue: the previous frame's landmark cue (16, 2) or
-    None), our joints through the learned definitions, plus
-    ``correction`` (16, 2) px where given (a recent key's carried correction).
-    Returns (flips, relabelled Landmarks, cue (16, 2), reliability (16,))."""
+def landmark_candidates(lm, definitions, correction=None):
+    """Our joints (16, 2) px under each of the four labellings of the model's answer lm
+    ({flips tuple: joints}), through the learned definitions, plus ``correction`` (16, 2)
+    where given."""
     candidates = {}
     for flips in ((False, False), (True, False), (False, True), (True, True)):
         candidates[flips] = definitions.apply(lm.xy[sides.permutation(flips)])
         if correction is not None:
             candidates[flips] = candidates[flips] + correction
-    flips, _costs = sides.choose_flips(candidates, pred, torso_of(pred), appearance, prev,
-                                       overruled, keys, prev_cue)
-    lm = relabel(lm, sides.permutation(flips))
-    return flips, lm, candidates[flips], landmark_reliability(lm)
+    return candidates
 
 
 def model_xyz(lm):
