@@ -196,9 +196,8 @@ class FusedRun:
         Updates the run's lost count, crop and side chain. Returns a ``steps.Reading``."""
         torso = torso_of(prev.xy)
         work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
-        state_crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held,
-                                     self.lost)
-        lm = self._run_model(image, state_crop)
+        crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, self.lost)
+        lm = self._run_model(image, crop)
         if self.lost > 0:
             # while lost, the crop the prediction implies is tried too: the track often still
             # holds the body where the model's presence dipped, and the grown crop around
@@ -444,8 +443,8 @@ class FusedRun:
     # -- public ------------------------------------------------------------------------------
 
     def _skips(self, number):
-        """Whether the model skips frame ``number`` (``MODEL_STRIDE``): never on a key, on the
-        clip's last frame, while the person is lost or right after a skipped frame."""
+        """Whether the model skips frame ``number`` (every other frame, ``MODEL_STRIDE``): never
+        on a key, on the clip's last frame, or while the person is lost."""
         return (MODEL_STRIDE > 1 and not self.backward and number < self.last
                 and number not in self.keyframes
                 and self.lost == 0 and self.prev.landmarks is not None
