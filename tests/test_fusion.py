@@ -157,13 +157,13 @@ def test_a_skipped_frame_is_fused_halfway_between_the_answers_either_side(rng):
     xyz_after = rng.normal(0, 0.3, (len(JOINTS), 3))
     prev = steps.FrameState(3, before, landmarks=object(), cue_l=before,
                             rel_l=np.full(len(JOINTS), 0.9))
-    ahead = steps.Reading(presence=0.7, landmarks=object(), flips=(True, False),
-                          cue_l=after, rel_l=np.full(len(JOINTS), 0.6), xyz=xyz_after)
+    ahead = steps.Reading(presence=0.7, landmarks=object(), cue_l=after,
+                          rel_l=np.full(len(JOINTS), 0.6), xyz=xyz_after)
     mid = steps.halfway(prev, 0.95, xyz_before, ahead)
     np.testing.assert_allclose(mid.cue_l, 0.5 * (before + after))
     np.testing.assert_allclose(mid.xyz, 0.5 * (xyz_before + xyz_after))
     np.testing.assert_allclose(mid.rel_l, 0.6)     # the less reliable answer's
-    assert mid.presence == 0.7 and mid.flips == (True, False) and not mid.refound
+    assert mid.presence == 0.7 and not mid.refound
     # the model's answer refused on either side: no landmark cue there, the lower presence
     refused = steps.Reading(presence=0.2)
     for mid in (steps.halfway(prev, 0.95, xyz_before, refused),

@@ -233,7 +233,7 @@ class FusedRun:
                   np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
         # a lost body is looked for ever wider around where it was last held
         if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
-            reading.landmarks, reading.flips, reading.cue_l, reading.rel_l = lm, flips, cue, rel
+            reading.landmarks, reading.cue_l, reading.rel_l = lm, cue, rel
             reading.xyz = steps.model_xyz(lm)
             # the crop the landmarks' own body implies, for the next frames
             self.good_crop = steps.crop_for(cue)
@@ -285,7 +285,7 @@ class FusedRun:
         fixed = self.keyframes.get(number, {})
         presence = reading.presence
         if reading.cue_l is not None:
-            state.landmarks, state.flips = reading.landmarks, reading.flips
+            state.landmarks = reading.landmarks
             state.cue_l, state.rel_l = reading.cue_l, reading.rel_l
         refound = reading.refound
         if refound:

@@ -69,15 +69,13 @@ class FrameState:
     """What one frame's steps pass on (pixels of the full frame; (16, ...) rows in JOINTS order).
 
     number: frame number; pred: (16, 2) the Kalman prediction; landmarks: Landmarks or None
-    (relabelled to the person's sides); flips: per side group, whether the model's labelling
-    was swapped; cue_l, rel_l: (16, 2) landmark cue (NaN where none) and its reliability (16,)
-    in [0, 1]; cue_b, rel_b: the same for the block matches, d_b (16,) their D; xy, conf:
+    (relabelled to the person's sides); cue_l, rel_l: (16, 2) landmark cue (NaN where none) and
+    its reliability (16,) in [0, 1]; cue_b, rel_b: the same for the block matches, d_b (16,) their D; xy, conf:
     (16, 2) the fused joints and (16,) their confidence; keyed: (16,) bool.
     """
     number: int
     pred: np.ndarray
     landmarks: object = None
-    flips: tuple = (False, False)
     cue_l: np.ndarray = field(default_factory=lambda: np.full((N, 2), np.nan))
     rel_l: np.ndarray = field(default_factory=lambda: np.zeros(N))
     cue_b: np.ndarray = field(default_factory=lambda: np.full((N, 2), np.nan))
@@ -92,11 +90,10 @@ class FrameState:
 class Reading:
     """The model's answer on one frame, as the fusion takes it: presence (float, recorded
     whether or not the answer was taken); where taken: landmarks (Landmarks relabelled to the
-    person's sides, None on a frame the model skipped), flips, cue_l (16, 2) px, rel_l (16,),
-    xyz (16, 3) m; refound: the person was found again on this frame after being lost."""
+    person's sides, None on a frame the model skipped), cue_l (16, 2) px, rel_l (16,), xyz
+    (16, 3) m; refound: the person was found again on this frame after being lost."""
     presence: float
     landmarks: object = None
-    flips: tuple = (False, False)
     cue_l: np.ndarray = None
     rel_l: np.ndarray = None
     xyz: np.ndarray = None
@@ -111,7 +108,6 @@ def halfway(prev, presence, xyz, after):
     reading = Reading(presence=min(presence, after.presence))
     if prev.landmarks is None or after.landmarks is None:
         return reading
-    reading.flips = after.flips
     # x_s = (x_(s-1) + x_(s+1)) / 2: the motion over the two frames taken as uniform
     reading.cue_l = 0.5 * (prev.cue_l + after.cue_l)
     reading.rel_l = np.minimum(prev.rel_l, after.rel_l)
