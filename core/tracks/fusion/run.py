@@ -190,12 +190,17 @@ class FusedRun:
             return float(np.mean(ds)) if ds else 0.0
         return relative_d
 
-    def _read(self, number, image, pred, prev):
+    def _work(self, image, pred, prev):
+        """The working image (float32, pre-smoothed) around the last frame's joints and the
+        prediction pred (16, 2), and its top-left corner in the frame."""
+        return working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
+
+    def _read(self, number, image, pred, prev, work, offset):
         """Crop around the prediction pred (16, 2), run the model, choose the sides and take or
-        refuse the answer as a whole (the body gate); ``prev``: the last fused frame's state.
-        Updates the run's lost count, crop and side chain. Returns a ``steps.Reading``."""
+        refuse the answer as a whole (the body gate); ``prev``: the last fused frame's state;
+        work, offset: ``_work`` of this frame for pred. Updates the run's lost count, crop and
+        side chain. Returns a ``steps.Reading``."""
         torso = torso_of(prev.xy)
-        work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, self.lost)
         lm = self._run_model(image, crop)
         if self.lost > 0:
@@ -254,21 +259,16 @@ class FusedRun:
         track's state (filters, prediction pred, the last frame prev, held places, carried
         corrections): the side chain found the track on the mirrored labelling."""
         for g in np.flatnonzero(groups):
-            joints = sides.GROUPS[g][1]
-            half = len(joints) // 2
-            for a, b in zip(joints[:half], joints[half:]):
+            for a, b in sides.side_pairs(g):
                 for arr in (pred, prev.xy, prev.cue_l, self.held, self.carry, self.carry_frame):
                     arr[[a, b]] = arr[[b, a]]
                 self.kalmans[a], self.kalmans[b] = self.kalmans[b], self.kalmans[a]
 
     def _relabel_rows(self, first, last, g):
         """Swap the left and right joints of side group g in the stored rows first..last."""
-        joints = sides.GROUPS[g][1]
-        half = len(joints) // 2
-        pairs = list(zip(joints[:half], joints[half:]))
         for row in range(max(first, 1), last + 1):
             for arr in (self.xy[row], self.confidence[row], self.keyed[row], self.xyz[row]):
-                for a, b in pairs:
+                for a, b in sides.side_pairs(g):
                     arr[[a, b]] = arr[[b, a]]
 
     def _track(self, number, image, reading=None):
@@ -277,10 +277,11 @@ class FusedRun:
         prev = self.prev
         state = FrameState(number, steps.predict(self.kalmans))
         pred = state.pred
+        # the block region: the same points (a side swap in _read only reorders them)
+        work, offset = self._work(image, pred, prev)
         if reading is None:
-            reading = self._read(number, image, pred, prev)
+            reading = self._read(number, image, pred, prev, work, offset)
         torso = torso_of(prev.xy)
-        work, offset = working_image(image, np.vstack([prev.xy, pred]), None, PRESMOOTH_SIGMA)
         motion = np.hypot(*(pred - prev.xy).T)
         fixed = self.keyframes.get(number, {})
         presence = reading.presence
@@ -473,7 +474,9 @@ class FusedRun:
                 # so the skipped frame gets the model's answers on both sides of it
                 ahead = copy.deepcopy(self.kalmans)
                 steps.predict(ahead)
-                after = self._read(number, image, steps.predict(ahead), self.prev)
+                pred = steps.predict(ahead)
+                after = self._read(number, image, pred, self.prev,
+                                   *self._work(image, pred, self.prev))
                 if after.landmarks is None:
                     self.lost += 1   # the skipped frame had no answer either
                 self._track(*skipped, reading=steps.halfway(self.prev, self.presence[-1],

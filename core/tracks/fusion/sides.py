@@ -51,6 +51,14 @@ CONTINUITY_SCALE = 0.25    # torso lengths: the distance that costs 1
 APPEARANCE_WEIGHT = 0.5    # cost per unit of relative D
 
 
+def side_pairs(g):
+    """The (left, right) joint index pairs of side group g (its joints: left root, middle,
+    end, then the right ones)."""
+    joints = GROUPS[g][1]
+    half = len(joints) // 2
+    return list(zip(joints[:half], joints[half:]))
+
+
 def permutation(flips):
     """The landmark index permutation (39,) int for per-group swaps ``flips`` (n_groups,) bool:
     landmarks[permutation(flips)] relabels the model's answer."""

@@ -70,8 +70,8 @@ class FrameState:
 
     number: frame number; pred: (16, 2) the Kalman prediction; landmarks: Landmarks or None
     (relabelled to the person's sides); cue_l, rel_l: (16, 2) landmark cue (NaN where none) and
-    its reliability (16,) in [0, 1]; cue_b, rel_b: the same for the block matches, d_b (16,) their D; xy, conf:
-    (16, 2) the fused joints and (16,) their confidence; keyed: (16,) bool.
+    its reliability (16,) in [0, 1]; cue_b, rel_b: the same for the block matches, d_b (16,)
+    their D; xy, conf: (16, 2) the fused joints and (16,) their confidence; keyed: (16,) bool.
     """
     number: int
     pred: np.ndarray
