@@ -9,6 +9,9 @@
   Rendered with core.sample.render's figure and room (the OpenCV renderer of the project's
   tests), every figure into one depth buffer, so the people hide each other correctly and the
   ground truth's visibility flags record it. gt.json is the marked person's.
+- ``passers-by``: the marked person walks across the room; a person of about their size in the
+  image (shorter, a little nearer) passes in front the other way, and a third behind. Size
+  cannot tell who is who here; only the look (the clothes) and the motion can.
 - ``bend-over``: a person bends over to scoop from the floor and stands up again, twice (the hips
   flex to 70 degrees, the spine 25 more, the knees give, the arms hang and reach); the trunk is
   near-horizontal at the bottom.
@@ -61,10 +64,32 @@ def two_people_motions():
     return marked, [near, waver], [1.70, 1.80, 1.75]
 
 
+def passers_by_motions():
+    """As ``two_people_motions``: the marked person walks across; one person of about their
+    size in the image (shorter, a little nearer) passes in front the other way, a third
+    passes behind."""
+    marked = _walker(FRAMES, 1.5, 3.0, -1, SEED + 3, 1.75)
+    front = _walker(FRAMES, -1.6, 2.2, +1, SEED + 4, 1.65)
+    behind = _walker(FRAMES, -2.2, 5.5, +1, SEED + 5, 1.80)
+    return marked, [front, behind], [1.75, 1.65, 1.80]
+
+
 def make_two_people(out_dir):
     """Render the two-people case into ``out_dir`` (clip.mp4, markers.json, gt.json)."""
-    rng = np.random.default_rng(SEED)
-    marked, others, heights = two_people_motions()
+    return _make_crowd(out_dir, two_people_motions(), SEED,
+                       "two people: the far walker is marked")
+
+
+def make_passers_by(out_dir):
+    """Render the passers-by case into ``out_dir`` (clip.mp4, markers.json, gt.json)."""
+    return _make_crowd(out_dir, passers_by_motions(), SEED + 3,
+                       "passers-by: a person of the marked one's size passes in front")
+
+
+def _make_crowd(out_dir, motions, seed, description):
+    """Render people (``two_people_motions``' layout; the first is marked) into ``out_dir``."""
+    rng = np.random.default_rng(seed)
+    marked, others, heights = motions
     people = [marked] + others
     w, h = SIZE
     camera = look_at_camera((0.0, -4.5, 1.5), (0.0, 3.0, 0.9), focal_px=35.0 / 36.0 * w,
@@ -107,7 +132,7 @@ def make_two_people(out_dir):
                                 frames=np.arange(1, FRAMES + 1, dtype=np.int64), xy=xy,
                                 visible=visible, xyz_cam=xyz_cam, xyz_world=marked,
                                 image_size=SIZE, fps=FPS, cameras=None)
-    gt = render._gt_json(case, FPS, SIZE, "clip.mp4", "two people: the far walker is marked")
+    gt = render._gt_json(case, FPS, SIZE, "clip.mp4", description)
     with open(case.gt_path + ".tmp", "w", encoding="utf-8") as f:
         json.dump(gt, f, separators=(",", ":"))
     os.replace(partial, case.clip_path)
@@ -164,7 +189,8 @@ def _procedural(motion, seed):
     return make
 
 
-MADE = {"two-people": make_two_people, "bend-over": _procedural(bend_over_motion, 13),
+MADE = {"two-people": make_two_people, "passers-by": make_passers_by,
+        "bend-over": _procedural(bend_over_motion, 13),
         "arms-raised": _procedural(arms_raised_motion, 14)}
 
 

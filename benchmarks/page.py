@@ -430,8 +430,9 @@ def _case_sources(cases, context):
     if made:
         lines[-1] += (f"; {len(made)} made by the project (benchmarks/made_cases.py, rendered into "
                       f"the work folder): {', '.join(made)} (two-people: three people, the marked "
-                      "one the smallest and passed in front of; bend-over and arms-raised: "
-                      "motions the bench's renders lack)")
+                      "one the smallest and passed in front of; passers-by: one of the marked "
+                      "one's size passes in front; bend-over and arms-raised: motions the "
+                      "bench's renders lack)")
     if extra:
         lines[-1] += f"; {len(extra)} from --extra folders: {', '.join(extra)}"
     lines[-1] += "."

@@ -140,6 +140,23 @@ def test_two_people_case_marks_the_smallest_person():
     assert near[0] > far[0] and near[-1] < far[-1]
 
 
+def test_passers_by_case_passes_someone_of_the_same_size_in_front():
+    marked, (front, behind), heights = made_cases.passers_by_motions()
+    eye = np.array([0.0, -4.5, 1.5])
+    pelvis = JOINT_INDEX["pelvis"]
+
+    def distance(xyz):
+        return np.linalg.norm(xyz[:, pelvis] - eye, axis=1)
+    # the one in front is nearer, yet about the marked one's size in the image (size alone
+    # cannot tell them apart), and the one behind is further
+    assert (distance(front) < distance(marked)).all() and (distance(behind) > distance(marked)).all()
+    ratio = (heights[1] / distance(front)) / (heights[0] / distance(marked))
+    assert (ratio > 0.9).all() and (ratio < 1.2).all()
+    # they walk opposite ways and cross mid-clip
+    x_marked, x_front = marked[:, pelvis, 0], front[:, pelvis, 0]
+    assert x_front[0] < x_marked[0] and x_front[-1] > x_marked[-1]
+
+
 def test_the_detector_option_of_our_tracker():
     from benchmarks.worker import detector_tracker
     assert callable(detector_tracker("off"))

@@ -10,8 +10,9 @@ The markers choose the person, the joint definitions and the sides; the model gi
 evidence that does not drift; the Kalman filter and the blocks carry the joints through frames
 where the model is unsure or not run; keyframes correct what is left. Per frame (``steps``):
 predict -> crop and run the model -> measure with the blocks -> fuse -> check the skeleton ->
-update, head -> trunk -> limbs. ``run.FusedRun`` strings them together; docs/tracker.md
-describes the whole.
+update, head -> trunk -> limbs. ``sides`` chooses the left/right labelling, ``definitions``
+places our joints on the landmarks, ``identity`` tells the marked person's answers from someone
+else's. ``run.FusedRun`` strings them together; docs/tracker.md describes the whole.
 """
 
 from .run import FusedRun

@@ -16,7 +16,7 @@ from ..geometry import interpolate_unreliable, pixels_per_height
 from ..image import working_image
 from ..inputs import run_inputs
 from ..plan import PARTS, anatomical_length
-from . import sides, steps
+from . import identity, sides, steps
 from .definitions import JointDefinitions
 from .steps import ANCHOR, FUSE_STAGES, FrameState, torso_of
 
@@ -36,6 +36,15 @@ MAX_GAP = 6
 # model's answers on the frames either side of it (the model's forward pass is most of a
 # frame's time)
 MODEL_STRIDE = 2
+# an answer whose look (``identity.Look``: the colours of the trunk and limbs) lies further than
+# LOOK_GATE (dE) from the marked person's lies on someone else, such as a person passing in
+# front: it is refused, and until an answer is taken again the marked person is hidden and the
+# joints coast, the whole skeleton at the trunk's median velocity over the COAST_HISTORY frames
+# before, at confidence COAST_CONF; once found again, the frames between are interpolated
+LOOK_GATE = 17.0
+COAST_HISTORY = 10
+COAST_CONF = 0.1
+TRUNK = [JOINT_INDEX[n] for n in ("neck", "pelvis", "shoulder_l", "shoulder_r", "hip_l", "hip_r")]
 # a key reaches back over at most KEY_SPREAD frames before it (tracked again backwards)
 KEY_SPREAD = 10
 # a keyed joint's correction (the key minus where the landmarks put it) is carried on to the
@@ -146,6 +155,8 @@ class FusedRun:
         self.carry = np.zeros((len(JOINTS), 2))
         self.carry_frame = np.full(len(JOINTS), -1, np.int64)
         self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
+        self.look = identity.Look(identity.region_colours(image, xy))
+        self.coast_from = None   # the first frame of the hidden run the joints coast through
         lm = self._run_model(image, self.good_crop)
         presence, xyz = np.nan, None
         if lm is not None:
@@ -209,7 +220,9 @@ class FusedRun:
             # where it was last held shows the body too small or not at all
             near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0)
             other = self._run_model(image, near)
-            if other.pose_presence > lm.pose_presence:
+            # the answer on the marked person first, then the surer one
+            if ((self._look(image, other)[0] <= LOOK_GATE, other.pose_presence)
+                    > (self._look(image, lm)[0] <= LOOK_GATE, lm.pose_presence)):
                 lm = other
         # the presence is recorded whether or not the answer is taken
         reading = steps.Reading(presence=lm.pose_presence)
@@ -237,7 +250,10 @@ class FusedRun:
         far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
                   np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
         # a lost body is looked for ever wider around where it was last held
-        if lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost):
+        near = lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost)
+        distance, colours = self._look(image, lm)
+        if near and distance <= LOOK_GATE:
+            self.look.adapt(colours, distance)
             reading.landmarks, reading.cue_l, reading.rel_l = lm, cue, rel
             reading.xyz = steps.model_xyz(lm)
             # the crop the landmarks' own body implies, for the next frames
@@ -252,7 +268,56 @@ class FusedRun:
             self.lost += 1
             if swapped.any():
                 self._swap_groups(swapped, pred, prev)   # undone: the answer was refused
+            # an answer where the person should be, on someone else: the person is hidden
+            reading.hidden = self.coast_from is not None or (near and distance > LOOK_GATE)
         return reading
+
+    def _look(self, image, lm):
+        """The look's distance (dE) of the model's answer lm on image, and its region colours
+        (``identity``); the side labelling does not matter (left and right are pooled)."""
+        colours = identity.region_colours(image, self.definitions.apply(lm.xy))
+        return self.look.distance(colours), colours
+
+    def _coast(self, state, fixed, presence):
+        """A frame on which the person is hidden (``LOOK_GATE``): on the first, every filter
+        restarts at the last frame's joints with the trunk's median velocity over the last
+        COAST_HISTORY frames (the frames since the hidden run began may already have been
+        pulled towards the one in front); the joints are the filters' prediction, at
+        COAST_CONF, the keyed ones at their keys. Neither the blocks nor the look adapt."""
+        # hidden is lost: the model runs on every frame, its crop and gate widen
+        self.lost = max(self.lost, 1)
+        if self.coast_from is None:
+            self.coast_from = state.number
+            rows = np.array(self.xy[-(COAST_HISTORY + 1):])[:, TRUNK].mean(axis=1)
+            v = np.median(np.diff(rows, axis=0), axis=0) if len(rows) > 1 else np.zeros(2)
+            for j, k in enumerate(self.kalmans):
+                k.reset(self.prev.xy[j])
+                k.x[2:4] = v
+            state.pred[:] = steps.predict(self.kalmans)
+        xy = state.xy
+        xy[:] = np.clip(state.pred, -0.5, self._limit)
+        state.conf[:] = COAST_CONF
+        for j, p in fixed.items():
+            xy[j], state.conf[j], state.keyed[j] = p, 1.0, True
+            self.kalmans[j].reset(p, keep_velocity=True)
+        self._append(state.number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence,
+                     None)
+        self.prev = state
+
+    def _end_coast(self, number):
+        """The person found again on frame ``number`` after a hidden run: its frames are
+        interpolated between the frame before it and this one (x_t = (1 - w) x_a + w x_b,
+        w = (t - a) / (b - a)), keys kept."""
+        first, self.coast_from = self.coast_from, None
+        if self.backward:
+            return
+        a, b = first - self.first - 1, number - self.first
+        if a < 0:
+            return
+        for row in range(a + 1, b):
+            w = (row - a) / (b - a)
+            free = ~self.keyed[row]
+            self.xy[row][free] = ((1.0 - w) * self.xy[a] + w * self.xy[b])[free]
 
     def _swap_groups(self, groups, pred, prev):
         """Swap the left and right joints of the side groups ``groups`` (n_groups,) bool in the
@@ -281,9 +346,12 @@ class FusedRun:
         work, offset = self._work(image, pred, prev)
         if reading is None:
             reading = self._read(number, image, pred, prev, work, offset)
+        fixed = self.keyframes.get(number, {})
+        if reading.hidden:
+            self._coast(state, fixed, reading.presence)
+            return
         torso = torso_of(prev.xy)
         motion = np.hypot(*(pred - prev.xy).T)
-        fixed = self.keyframes.get(number, {})
         presence = reading.presence
         if reading.cue_l is not None:
             state.landmarks = reading.landmarks
@@ -341,6 +409,8 @@ class FusedRun:
         self._append(number, xy.copy(), state.conf.copy(), state.keyed.copy(), presence,
                      reading.xyz)
         self.prev = state
+        if self.coast_from is not None and reading.cue_l is not None:
+            self._end_coast(number)
         if fixed and not self.backward:
             self._track_back(state, list(fixed))
 
@@ -369,6 +439,8 @@ class FusedRun:
         back.prev = copy.deepcopy(state)
         back.held = self.held.copy()
         back.chain = copy.deepcopy(self.chain)
+        back.look = copy.copy(self.look)
+        back.coast_from = None
         back.carry, back.carry_frame = self.carry.copy(), self.carry_frame.copy()
         back.frames, back.xy, back.confidence, back.keyed = [], [], [], []
         back.presence, back.xyz = [], []
@@ -445,10 +517,11 @@ class FusedRun:
 
     def _skips(self, number):
         """Whether the model skips frame ``number`` (every other frame, ``MODEL_STRIDE``): never
-        on a key, on the clip's last frame, or while the person is lost."""
+        on a key, on the clip's last frame, or while the person is lost or hidden."""
         return (MODEL_STRIDE > 1 and not self.backward and number < self.last
                 and number not in self.keyframes
-                and self.lost == 0 and self.prev.landmarks is not None
+                and self.lost == 0 and self.coast_from is None
+                and self.prev.landmarks is not None
                 and (number - self.first) % MODEL_STRIDE != 0)
 
     def _keep_recent(self, number, image):
@@ -477,10 +550,15 @@ class FusedRun:
                 pred = steps.predict(ahead)
                 after = self._read(number, image, pred, self.prev,
                                    *self._work(image, pred, self.prev))
-                if after.landmarks is None:
-                    self.lost += 1   # the skipped frame had no answer either
-                self._track(*skipped, reading=steps.halfway(self.prev, self.presence[-1],
-                                                            self.xyz[-1], after))
+                if after.hidden:
+                    # someone else in front on the frame read ahead: the skipped frame is read
+                    # itself (it may already be hidden)
+                    self._track(*skipped)
+                else:
+                    if after.landmarks is None:
+                        self.lost += 1   # the skipped frame had no answer either
+                    self._track(*skipped, reading=steps.halfway(self.prev, self.presence[-1],
+                                                                self.xyz[-1], after))
                 self._keep_recent(*skipped)
                 skipped = None
                 self._track(number, image, reading=after)

@@ -91,13 +91,16 @@ class Reading:
     """The model's answer on one frame, as the fusion takes it: presence (float, recorded
     whether or not the answer was taken); where taken: landmarks (Landmarks relabelled to the
     person's sides, None on a frame the model skipped), cue_l (16, 2) px, rel_l (16,), xyz
-    (16, 3) m; refound: the person was found again on this frame after being lost."""
+    (16, 3) m; refound: the person was found again on this frame after being lost; hidden:
+    the person is hidden behind someone else (an answer was refused for its look), so the joints
+    coast."""
     presence: float
     landmarks: object = None
     cue_l: np.ndarray = None
     rel_l: np.ndarray = None
     xyz: np.ndarray = None
     refound: bool = False
+    hidden: bool = False
 
 
 def halfway(prev, presence, xyz, after):
