@@ -12,6 +12,8 @@
 - ``passers-by``: the marked person walks across the room; a person of about their size in the
   image (shorter, a little nearer) passes in front the other way, and a third behind. Size
   cannot tell who is who here; only the look (the clothes) and the motion can.
+- ``pass-in-front``, ``near-crossing``, ``waver-passed``, ``two-crossings``: more crossings
+  (``crossing_motions``), other sizes, distances, motions and clothes.
 - ``bend-over``: a person bends over to scoop from the floor and stands up again, twice (the hips
   flex to 70 degrees, the spine 25 more, the knees give, the arms hang and reach); the trunk is
   near-horizontal at the bottom.
@@ -72,6 +74,39 @@ def passers_by_motions():
     front = _walker(FRAMES, -1.6, 2.2, +1, SEED + 4, 1.65)
     behind = _walker(FRAMES, -2.2, 5.5, +1, SEED + 5, 1.80)
     return marked, [front, behind], [1.75, 1.65, 1.80]
+
+
+def crossing_motions():
+    """More people crossing, each a layout as ``two_people_motions`` (the first marked), keyed
+    by case name: someone a little larger passes in front the other way (pass-in-front); the
+    marked one is the nearest of three, and a smaller one passes nearer still (near-crossing);
+    the marked one stands and waves while someone walks in front (waver-passed); the marked one
+    first walks in front of a waving person, then someone passes in front of them
+    (two-crossings)."""
+    return {
+        "pass-in-front": (_walker(FRAMES, -1.6, 3.5, +1, 40, 1.70),
+                          [_walker(FRAMES, 1.8, 2.5, -1, 41, 1.75),
+                           _walker(FRAMES, 2.0, 6.0, -1, 42, 1.80)], [1.70, 1.75, 1.80]),
+        "near-crossing": (_walker(FRAMES, 1.4, 2.6, -1, 50, 1.80),
+                          [_walker(FRAMES, -1.5, 1.9, +1, 51, 1.65),
+                           _walker(FRAMES, -2.0, 4.5, +1, 52, 1.75)], [1.80, 1.65, 1.75]),
+        "waver-passed": (wave_motion(FRAMES, fps=FPS, height_m=1.72, arm="right",
+                                     start_xy=(0.2, 3.0), heading_deg=-10.0, seed=60),
+                         [_walker(FRAMES, -1.8, 1.8, +1, 61, 1.70),
+                          _walker(FRAMES, 2.0, 5.0, -1, 62, 1.80)], [1.72, 1.70, 1.80]),
+        "two-crossings": (_walker(FRAMES, -1.5, 4.5, +1, 70, 1.75),
+                          [_walker(FRAMES, 1.6, 3.6, -1, 71, 1.72),
+                           wave_motion(FRAMES, fps=FPS, height_m=1.75, arm="left",
+                                       start_xy=(-1.0, 6.0), heading_deg=15.0, seed=72)],
+                          [1.75, 1.72, 1.75]),
+    }
+
+
+def _crossing(name, seed):
+    def make(out_dir):
+        return _make_crowd(out_dir, crossing_motions()[name], seed,
+                           f"{name}: people crossing, the marked one is the first")
+    return make
 
 
 def make_two_people(out_dir):
@@ -190,6 +225,10 @@ def _procedural(motion, seed):
 
 
 MADE = {"two-people": make_two_people, "passers-by": make_passers_by,
+        "pass-in-front": _crossing("pass-in-front", 40),
+        "near-crossing": _crossing("near-crossing", 50),
+        "waver-passed": _crossing("waver-passed", 60),
+        "two-crossings": _crossing("two-crossings", 70),
         "bend-over": _procedural(bend_over_motion, 13),
         "arms-raised": _procedural(arms_raised_motion, 14)}
 

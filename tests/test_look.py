@@ -169,3 +169,21 @@ def test_the_track_coasts_behind_a_person_passing_in_front_and_is_found_again(rn
     # found again, and held to the end
     assert np.all(err[hidden[-1] + 1:] < 0.1)
     assert np.max(err) < 0.2
+
+
+def test_a_key_just_after_the_crossing_tracks_back_through_the_hidden_frames(rng):
+    # the artist keys the whole marked body two frames after the crossing: the run tracking
+    # back from the key meets the hidden frames (few rows of its own) and coasts through them
+    crowd = _Crowd(rng)
+    hidden = np.flatnonzero(crowd.covered)
+    key_frame = int(hidden[-1]) + 3
+    keys = {key_frame: {name: crowd.marked[key_frame - 1, j].tolist()
+                        for j, name in enumerate(JOINTS)}}
+    run = fused.FusedRun(crowd, Markers(crowd.size, 1, crowd.marked[0]),
+                         model=_AnswerModel(crowd), keyframes=keys)
+    for _ in run.steps():
+        pass
+    tracks = run.result()
+    np.testing.assert_allclose(tracks.xy[key_frame - 1], crowd.marked[key_frame - 1])
+    err = np.hypot(*(tracks.xy - crowd.marked).transpose(2, 0, 1)) / 70.0
+    assert np.max(err) < 0.2

@@ -39,11 +39,16 @@ MODEL_STRIDE = 2
 # an answer whose look (``identity.Look``: the colours of the trunk and limbs) lies further than
 # LOOK_GATE (dE) from the marked person's lies on someone else, such as a person passing in
 # front: it is refused, and until an answer is taken again the marked person is hidden and the
-# joints coast, the whole skeleton at the trunk's median velocity over the COAST_HISTORY frames
-# before, at confidence COAST_CONF; once found again, the frames between are interpolated
+# joints coast, the whole skeleton at the trunk's median velocity over COAST_HISTORY frames
+# before the last COAST_SKIP (the last frames' answers may already have been pulled towards the
+# one in front), at confidence COAST_CONF; once found again, the frames between are interpolated
 LOOK_GATE = 17.0
 COAST_HISTORY = 10
+COAST_SKIP = 5
 COAST_CONF = 0.1
+# while the person is lost and both crops' answers lie on someone else (or on nobody), crops
+# SEARCH_SHIFT torso lengths either side of the prediction's are tried as well
+SEARCH_SHIFT = 1.0
 TRUNK = [JOINT_INDEX[n] for n in ("neck", "pelvis", "shoulder_l", "shoulder_r", "hip_l", "hip_r")]
 # a key reaches back over at most KEY_SPREAD frames before it (tracked again backwards)
 KEY_SPREAD = 10
@@ -219,11 +224,18 @@ class FusedRun:
             # holds the body where the model's presence dipped, and the grown crop around
             # where it was last held shows the body too small or not at all
             near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0)
-            other = self._run_model(image, near)
+            answers = [lm, self._run_model(image, near)]
+            if min(self._look(image, a)[0] for a in answers) > LOOK_GATE:
+                # both on someone else (or nobody): the person may have walked on behind them;
+                # crops beside the prediction's, a torso length either way, are tried too
+                u, _v = near.axes()
+                for sign in (-1.0, 1.0):
+                    centre = np.array(near.centre) + sign * SEARCH_SHIFT * torso * u
+                    answers.append(self._run_model(image, steps.Crop(tuple(centre), near.side,
+                                                                       near.theta)))
             # the answer on the marked person first, then the surer one
-            if ((self._look(image, other)[0] <= LOOK_GATE, other.pose_presence)
-                    > (self._look(image, lm)[0] <= LOOK_GATE, lm.pose_presence)):
-                lm = other
+            ranks = [(self._look(image, a)[0] <= LOOK_GATE, a.pose_presence) for a in answers]
+            lm = answers[max(range(len(answers)), key=ranks.__getitem__)]
         # the presence is recorded whether or not the answer is taken
         reading = steps.Reading(presence=lm.pose_presence)
         fixed = self.keyframes.get(number, {})
@@ -288,8 +300,13 @@ class FusedRun:
         self.lost = max(self.lost, 1)
         if self.coast_from is None:
             self.coast_from = state.number
-            rows = np.array(self.xy[-(COAST_HISTORY + 1):])[:, TRUNK].mean(axis=1)
-            v = np.median(np.diff(rows, axis=0), axis=0) if len(rows) > 1 else np.zeros(2)
+            last = len(self.xy) - COAST_SKIP
+            rows = [r[TRUNK].mean(axis=0) for r in self.xy[max(last - COAST_HISTORY - 1, 0):last]]
+            if len(rows) > 1:
+                v = np.median(np.diff(rows, axis=0), axis=0)
+            else:
+                # too few frames of its own (a run tracking back from a key): the filters' velocity
+                v = np.mean([self.kalmans[j].x[2:4] for j in TRUNK], axis=0)
             for j, k in enumerate(self.kalmans):
                 k.reset(self.prev.xy[j])
                 k.x[2:4] = v
