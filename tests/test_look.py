@@ -187,3 +187,36 @@ def test_a_key_just_after_the_crossing_tracks_back_through_the_hidden_frames(rng
     np.testing.assert_allclose(tracks.xy[key_frame - 1], crowd.marked[key_frame - 1])
     err = np.hypot(*(tracks.xy - crowd.marked).transpose(2, 0, 1)) / 70.0
     assert np.max(err) < 0.2
+
+
+class _Changing(_Crowd):
+    """The marked figure alone, walking right at 1 px a frame, 40 frames; from frame 8 on its
+    clothes change colour at once (a turn showing another side, the light): the model answers
+    on it throughout."""
+
+    def __init__(self, rng, n=40):
+        self.size, self.fps, self.frame_count = (320, 240), 30.0, n
+        t = np.arange(n, dtype=np.float64)
+        self.marked = BASE[None] + np.stack([90 + 1.0 * t, np.full(n, 120.0)], 1)[:, None]
+        background = _background(rng)
+        self.images = []
+        for k in range(n):
+            image = background.copy()
+            _paint(image, self.marked[k], RED_BLUE if k < 7 else GREEN_WHITE)
+            self.images.append(image)
+        self.answers = list(self.marked)
+
+
+def test_a_look_that_changes_for_good_is_learned_again_after_a_while(rng):
+    clip = _Changing(rng)
+    run = fused.FusedRun(clip, Markers(clip.size, 1, clip.marked[0]), model=_AnswerModel(clip))
+    for _ in run.steps():
+        pass
+    tracks = run.result()
+    err = np.hypot(*(tracks.xy - clip.marked).transpose(2, 0, 1)) / 70.0
+    # the new look is refused at first (someone else, for all the tracker knows) ...
+    assert np.all(tracks.confidence[8:12] <= fused.COAST_CONF + 1e-9)
+    # ... the body coasts on at its pace, and after LOOK_PATIENCE frames the new look is its own
+    back = 8 + fused.LOOK_PATIENCE + 1
+    assert np.all(tracks.confidence[back:].mean(axis=1) > 0.5)
+    assert np.max(err[2:]) < 0.1

@@ -4,6 +4,7 @@ passing in front) is told apart from the marked person and refused.
     look = Look(region_colours(image, xy))   frame one: image (H, W, 3) uint8 BGR, markers xy (16, 2)
     look.distance(colours) -> float          a skeleton's region colours' distance from the look
     look.adapt(colours, distance)            a taken answer's colours folded into the reference
+    look.relearn(colours)                    the person's look changed: the reference starts again
 
 The look is the colour of five regions of the body: the trunk (inside the shoulders-hips
 quadrilateral), the upper arms, the forearms, the thighs and the shins, each the median CIE L*a*b*
@@ -111,6 +112,11 @@ class Look:
         """The distance (dE, float >= 0) of a skeleton's ``region_colours`` (5, 3) from the
         look: the nearer of the two references."""
         return min(colour_distance(colours, self.first), colour_distance(colours, self.adapted))
+
+    def relearn(self, colours):
+        """The person's look has changed (``colours`` (5, 3) of an answer known to be theirs):
+        the adapted reference starts again from it; frame one's is kept."""
+        self.adapted = np.asarray(colours, np.float32).copy()
 
     def adapt(self, colours, distance):
         """Fold a taken answer's ``region_colours`` (5, 3), at its ``distance``, into the adapted

@@ -49,6 +49,9 @@ COAST_CONF = 0.1
 # while the person is lost and both crops' answers lie on someone else (or on nobody), crops
 # SEARCH_SHIFT torso lengths either side of the prediction's are tried as well
 SEARCH_SHIFT = 1.0
+# after LOOK_PATIENCE hidden frames, an answer within the body gate of where the body coasted
+# to is taken whatever its look, and the look is learned again from it
+LOOK_PATIENCE = 20
 TRUNK = [JOINT_INDEX[n] for n in ("neck", "pelvis", "shoulder_l", "shoulder_r", "hip_l", "hip_r")]
 # a key reaches back over at most KEY_SPREAD frames before it (tracked again backwards)
 KEY_SPREAD = 10
@@ -264,8 +267,15 @@ class FusedRun:
         # a lost body is looked for ever wider around where it was last held
         near = lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost)
         distance, colours = self._look(image, lm)
-        if near and distance <= LOOK_GATE:
+        # hidden for long, an answer where the coasting body is: the person's look itself has
+        # changed (a turn showing another side of the clothes, the light), not someone in front
+        changed = (self.coast_from is not None and number - self.coast_from >= LOOK_PATIENCE
+                   and lm.pose_presence >= PRESENT and far <= steps.BODY_GATE)
+        if changed:
+            self.look.relearn(colours)
+        elif near and distance <= LOOK_GATE:
             self.look.adapt(colours, distance)
+        if changed or (near and distance <= LOOK_GATE):
             reading.landmarks, reading.cue_l, reading.rel_l = lm, cue, rel
             reading.xyz = steps.model_xyz(lm)
             # the crop the landmarks' own body implies, for the next frames
