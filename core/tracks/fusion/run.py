@@ -228,7 +228,8 @@ class FusedRun:
             # where it was last held shows the body too small or not at all
             near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0)
             answers = [lm, self._run_model(image, near)]
-            if min(self._look(image, a)[0] for a in answers) > LOOK_GATE:
+            looks = [self._look(image, a) for a in answers]
+            if min(d for d, _colours in looks) > LOOK_GATE:
                 # both on someone else (or nobody): the person may have walked on behind them;
                 # crops beside the prediction's, a torso length either way, are tried too
                 u, _v = near.axes()
@@ -236,9 +237,11 @@ class FusedRun:
                     centre = np.array(near.centre) + sign * SEARCH_SHIFT * torso * u
                     answers.append(self._run_model(image, steps.Crop(tuple(centre), near.side,
                                                                        near.theta)))
+                    looks.append(self._look(image, answers[-1]))
             # the answer on the marked person first, then the surer one
-            ranks = [(self._look(image, a)[0] <= LOOK_GATE, a.pose_presence) for a in answers]
-            lm = answers[max(range(len(answers)), key=ranks.__getitem__)]
+            best = max(range(len(answers)),
+                       key=lambda i: (looks[i][0] <= LOOK_GATE, answers[i].pose_presence))
+            lm = answers[best]
         # the presence is recorded whether or not the answer is taken
         reading = steps.Reading(presence=lm.pose_presence)
         fixed = self.keyframes.get(number, {})
@@ -265,12 +268,13 @@ class FusedRun:
         far = min(np.median(np.hypot(*(cue[limbs] - pred[limbs]).T)),
                   np.median(np.hypot(*(cue[limbs] - self.held[limbs]).T))) / torso
         # a lost body is looked for ever wider around where it was last held
-        near = lm.pose_presence >= PRESENT and far <= steps.BODY_GATE * (1.0 + self.lost)
+        present = lm.pose_presence >= PRESENT
+        near = present and far <= steps.BODY_GATE * (1.0 + self.lost)
         distance, colours = self._look(image, lm)
         # hidden for long, an answer where the coasting body is: the person's look itself has
         # changed (a turn showing another side of the clothes, the light), not someone in front
         changed = (self.coast_from is not None and number - self.coast_from >= LOOK_PATIENCE
-                   and lm.pose_presence >= PRESENT and far <= steps.BODY_GATE)
+                   and present and far <= steps.BODY_GATE)
         if changed:
             self.look.relearn(colours)
         elif near and distance <= LOOK_GATE:
@@ -302,10 +306,10 @@ class FusedRun:
 
     def _coast(self, state, fixed, presence):
         """A frame on which the person is hidden (``LOOK_GATE``): on the first, every filter
-        restarts at the last frame's joints with the trunk's median velocity over the last
-        COAST_HISTORY frames (the frames since the hidden run began may already have been
-        pulled towards the one in front); the joints are the filters' prediction, at
-        COAST_CONF, the keyed ones at their keys. Neither the blocks nor the look adapt."""
+        restarts at the last frame's joints with the trunk's median velocity over COAST_HISTORY
+        frames before the last COAST_SKIP (those may already have been pulled towards the one
+        in front); the joints are the filters' prediction, at COAST_CONF, the keyed ones at
+        their keys. Neither the blocks nor the look adapt."""
         # hidden is lost: the model runs on every frame, its crop and gate widen
         self.lost = max(self.lost, 1)
         if self.coast_from is None:
