@@ -300,7 +300,8 @@ class FusedRun:
 
     def _look(self, image, lm):
         """The look's distance (dE) of the model's answer lm on image, and its region colours
-        (``identity``); the side labelling does not matter (left and right are pooled)."""
+        (``identity``). Left and right are pooled, so the answer's labelling moves it only
+        through where the definitions place the trunk joints."""
         colours = identity.region_colours(image, self.definitions.apply(lm.xy))
         return self.look.distance(colours), colours
 
