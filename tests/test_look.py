@@ -11,7 +11,7 @@ import pytest
 from core.body import JOINT_INDEX, JOINTS
 from core.io.formats import Markers
 from core.tracks.fusion import identity, run as fused
-from core.tracks.landmarks import LIMB_LANDMARK
+from test_fusion import TruthModel
 
 J = JOINT_INDEX
 # a standing figure, pelvis at the origin, 70 px from the pelvis to the neck
@@ -127,26 +127,9 @@ class _Crowd:
             yield number, self.images[number - 1]
 
 
-class _AnswerModel:
-    """A stand-in landmark model answering with given joints (F, 16, 2) as its landmarks."""
-
-    def __init__(self, crowd):
-        self.frame_of = {id(image): n for n, image in enumerate(crowd.images, start=1)}
-        self.answers = crowd.answers
-
-    def run(self, image, crop):
-        from core.tracks.landmarks import LANDMARK_NAMES
-        from core.tracks.landmarks.blazepose import Landmarks
-        t = self.answers[self.frame_of[id(image)] - 1]
-        head = 0.5 * (t[J["head_top"]] + t[J["neck"]])
-        lm = np.tile(head, (39, 1))
-        for name, k in LIMB_LANDMARK.items():
-            lm[k] = t[J[name]]
-        for k, name in enumerate(LANDMARK_NAMES):
-            if name.endswith("ear") or name.endswith("eye"):
-                lm[k] = head + (6.0 if name.startswith("left") else -6.0, 0.0)
-        return Landmarks(xy=lm, z=np.zeros(39), visibility=np.ones(39), presence=np.ones(39),
-                         world=np.zeros((39, 3)), pose_presence=1.0, crop=crop)
+def _answering(clip):
+    """A stand-in landmark model answering on each frame of ``clip`` with ``clip.answers``."""
+    return TruthModel(clip, np.asarray(clip.answers, np.float64))
 
 
 def test_the_track_coasts_behind_a_person_passing_in_front_and_is_found_again(rng):
@@ -154,7 +137,7 @@ def test_the_track_coasts_behind_a_person_passing_in_front_and_is_found_again(rn
     hidden = np.flatnonzero(crowd.covered)
     assert 3 <= len(hidden) <= 8 and hidden[0] > 10   # the crossing is mid-clip
     run = fused.FusedRun(crowd, Markers(crowd.size, 1, crowd.marked[0]),
-                         model=_AnswerModel(crowd))
+                         model=_answering(crowd))
     for _ in run.steps():
         pass
     tracks = run.result()
@@ -180,7 +163,7 @@ def test_a_key_just_after_the_crossing_tracks_back_through_the_hidden_frames(rng
     keys = {key_frame: {name: crowd.marked[key_frame - 1, j].tolist()
                         for j, name in enumerate(JOINTS)}}
     run = fused.FusedRun(crowd, Markers(crowd.size, 1, crowd.marked[0]),
-                         model=_AnswerModel(crowd), keyframes=keys)
+                         model=_answering(crowd), keyframes=keys)
     for _ in run.steps():
         pass
     tracks = run.result()
@@ -209,7 +192,7 @@ class _Changing(_Crowd):
 
 def test_a_look_that_changes_for_good_is_learned_again_after_a_while(rng):
     clip = _Changing(rng)
-    run = fused.FusedRun(clip, Markers(clip.size, 1, clip.marked[0]), model=_AnswerModel(clip))
+    run = fused.FusedRun(clip, Markers(clip.size, 1, clip.marked[0]), model=_answering(clip))
     for _ in run.steps():
         pass
     tracks = run.result()
