@@ -89,27 +89,45 @@ def test_crop_is_centred_on_the_hips_and_turned_to_the_body():
     assert crop.to_crop(xy[J["head_top"]])[1] < 128
 
 
-def test_fusion_weights_cues_and_gates_a_wrong_one():
+def test_fusion_weights_cues_and_gates_the_block():
     pred = np.array([0.0, 0.0])
     torso = 100.0
-    # both cues in the gate: the mean weighted by reliability x weight
+    wl, wb = steps.LANDMARK_WEIGHT, steps.BLOCK_WEIGHT
+    # both cues near the prediction: the mean weighted by reliability x weight
     xy, conf = steps.fuse_joint(pred, np.array([10.0, 0.0]), 1.0, np.array([0.0, 10.0]), 1.0,
                                 torso)
-    wl, wb = steps.LANDMARK_WEIGHT, steps.BLOCK_WEIGHT
     np.testing.assert_allclose(xy, [10 * wl / (wl + wb), 10 * wb / (wl + wb)])
     assert conf == pytest.approx(1.0)
-    # a landmark far outside the gate cannot drag the joint from a good block match
-    xy, _ = steps.fuse_joint(pred, np.array([300.0, 0.0]), 0.9, np.array([5.0, 0.0]), 0.8, torso)
-    assert np.hypot(*(xy - [5.0, 0.0])) < 0.15 * 300
+    # a landmark far from the prediction still counts in full (it owes nothing to the track's
+    # past), against a block match that echoes the prediction
+    xy, conf = steps.fuse_joint(pred, np.array([300.0, 0.0]), 0.9, np.array([5.0, 0.0]), 0.8,
+                                torso)
+    np.testing.assert_allclose(xy, (0.9 * wl * np.array([300.0, 0.0])
+                                    + 0.8 * wb * np.array([5.0, 0.0])) / (0.9 * wl + 0.8 * wb))
+    assert conf == pytest.approx(0.9)
+    # a block match outside the gate keeps OUT_OF_GATE of its weight beside a landmark
+    xy, conf = steps.fuse_joint(pred, np.array([10.0, 0.0]), 0.5, np.array([0.0, 100.0]), 1.0,
+                                torso)
+    wo = wb * steps.OUT_OF_GATE
+    np.testing.assert_allclose(xy, [10 * 0.5 * wl / (0.5 * wl + wo), 100 * wo / (0.5 * wl + wo)])
+    assert conf == pytest.approx(0.5)
+    # the gate widens with the joint's own motion: the same block inside it counts in full
+    xy, _ = steps.fuse_joint(pred, np.array([10.0, 0.0]), 0.5, np.array([0.0, 100.0]), 1.0,
+                             torso, motion=50.0)
+    np.testing.assert_allclose(xy, [10 * 0.5 * wl / (0.5 * wl + wb), 100 * wb / (0.5 * wl + wb)])
     # no cue at all: the prediction, not trusted
     xy, conf = steps.fuse_joint(pred, np.full(2, np.nan), 0.0, np.full(2, np.nan), 0.0, torso)
     np.testing.assert_allclose(xy, pred)
     assert conf == 0.0
-    # every cue out of the gate and an unsure landmark: the prediction, low confidence
-    xy, conf = steps.fuse_joint(pred, np.array([300.0, 0.0]), 0.3, np.full(2, np.nan), 0.0,
+    # a block match alone, outside the gate: the prediction, low confidence
+    xy, conf = steps.fuse_joint(pred, np.full(2, np.nan), 0.0, np.array([300.0, 0.0]), 0.9,
                                 torso)
     np.testing.assert_allclose(xy, pred)
     assert conf < 0.3
+    # a block match alone, inside it: taken, at its reliability
+    xy, conf = steps.fuse_joint(pred, np.full(2, np.nan), 0.0, np.array([20.0, 0.0]), 0.7, torso)
+    np.testing.assert_allclose(xy, [20.0, 0.0])
+    assert conf == pytest.approx(0.7)
 
 
 def test_a_bone_is_cut_to_its_longest_length_within_the_slack():
@@ -477,8 +495,7 @@ def _wrist_errors(walk_case, keys, wrong):
 
 
 def test_a_key_holds_the_track_where_the_model_stays_wrong(walk_case):
-    # the model puts the left wrist half a torso off on frames 4-8 (the tracker outvotes its
-    # first wrong answer, then follows it)
+    # the model puts the left wrist half a torso off on frames 4-8 (the tracker follows it)
     wrong = (4, 5, 6, 7, 8)
     unkeyed = _wrist_errors(walk_case, (), wrong)
     assert np.all(unkeyed[[4, 5]] > 0.3), unkeyed

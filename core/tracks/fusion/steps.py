@@ -44,13 +44,10 @@ CROP_PAD = 0.35
 CROP_CHANGE = 1.3
 REFIND_GROWTH = 0.25
 REFIND_MAX_LOST = 4
-# a cue further than GATE torso lengths (plus the joint's motion) from the prediction is out
+# a block match further than GATE torso lengths (plus the joint's motion) from the prediction
+# keeps OUT_OF_GATE of its weight
 GATE = 0.6
 OUT_OF_GATE = 0.02
-# a landmark further than OUTVOTE torso lengths (plus the motion) from the prediction, where a
-# block match of reliability >= OUTVOTE_BLOCK lies less than half as far, is outvoted
-OUTVOTE = 0.25
-OUTVOTE_BLOCK = 0.5
 # the landmark cue's weight against the block cue's (each times its reliability)
 LANDMARK_WEIGHT = 1.0
 BLOCK_WEIGHT = 0.3
@@ -241,41 +238,34 @@ def fuse_joint(pred, cue_l, rel_l, cue_b, rel_b, torso, motion=0.0):
 
     pred, cue_l, cue_b: (2,) px (a cue NaN where absent); rel_l, rel_b: reliabilities in
     [0, 1]; torso: px; motion: the joint's predicted motion this frame, px (widens the gate).
-    Each cue is weighted by its reliability (landmark x LANDMARK_WEIGHT, block x BLOCK_WEIGHT);
-    a cue further than the gate (GATE torso lengths + motion) from the prediction keeps only
-    OUT_OF_GATE of its weight, so one wrong cue cannot drag the joint away; when every cue is
-    out of the gate, a reliable landmark (above 1/2) is still taken (the model does not drift:
-    a fast limb), else the prediction, with low confidence. A landmark that jumped away from
-    both the prediction and a good block match that agree with each other is outvoted
-    (OUTVOTE): two cues of three.
+    Each cue is weighted by its reliability (landmark x LANDMARK_WEIGHT, block x BLOCK_WEIGHT).
+    The landmark is the one cue that owes nothing to the track's past: it counts wherever it
+    lies (an answer lying elsewhere as a whole was already refused by the body gate). The block
+    match searches from the prediction, so it carries the track's own errors: one further than
+    the gate (GATE torso lengths + motion) from the prediction keeps only OUT_OF_GATE of its
+    weight, and alone (no landmark) it gives way to the prediction, with low confidence.
     Returns (xy (2,), confidence in [0, 1]).
     """
     gate = GATE * torso + motion
-    if (np.all(np.isfinite(cue_l)) and np.all(np.isfinite(cue_b)) and rel_b >= OUTVOTE_BLOCK):
-        d_l = float(np.hypot(*(cue_l - pred)))
-        d_b = float(np.hypot(*(cue_b - pred)))
-        if d_l > OUTVOTE * torso + motion and d_b < 0.5 * d_l:
-            # two of three: the block match and the prediction agree, the landmark jumped
-            rel_l = rel_l * OUT_OF_GATE
-    cues, weights, rels, inside = [], [], [], []
-    for cue, rel, k in ((cue_l, rel_l, LANDMARK_WEIGHT), (cue_b, rel_b, BLOCK_WEIGHT)):
-        if cue is None or not np.all(np.isfinite(cue)) or rel * k <= 0:
-            continue
-        ok = float(np.hypot(*(cue - pred))) <= gate
-        cues.append(cue)
-        weights.append(k * rel * (1.0 if ok else OUT_OF_GATE))
-        rels.append(rel if ok else 0.0)
-        inside.append(ok)
+    cues, weights, rels = [], [], []
+    has_l = np.all(np.isfinite(cue_l)) and rel_l * LANDMARK_WEIGHT > 0
+    if has_l:
+        cues.append(cue_l)
+        weights.append(LANDMARK_WEIGHT * rel_l)
+        rels.append(rel_l)
+    if np.all(np.isfinite(cue_b)) and rel_b * BLOCK_WEIGHT > 0:
+        inside = float(np.hypot(*(cue_b - pred))) <= gate
+        if not inside and not has_l:
+            return pred.copy(), 0.1
+        cues.append(cue_b)
+        weights.append(BLOCK_WEIGHT * rel_b * (1.0 if inside else OUT_OF_GATE))
+        rels.append(rel_b if inside else 0.0)
     if not cues:
         return pred.copy(), 0.0
-    if not any(inside):
-        if np.all(np.isfinite(cue_l)) and rel_l > 0.5:
-            return cue_l.copy(), 0.5 * rel_l
-        return pred.copy(), 0.1
     w = np.array(weights)
     # x = sum_k w_k c_k / sum_k w_k
     xy = (w[:, None] * np.array(cues)).sum(axis=0) / w.sum()
-    # confidence: the most reliable cue inside the gate
+    # confidence: the most reliable cue that counts
     return xy, float(np.clip(max(rels), 0.0, 1.0))
 
 
