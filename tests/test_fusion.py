@@ -348,8 +348,10 @@ def test_fused_tracker_follows_the_synthetic_walk(landmark_model, walk_case):
     run, tracks = _run(open_video(walk_case.clip_path), read_markers(walk_case.markers_path),
                        landmark_model)
     assert _pck20(tracks.xy, _truth(walk_case)) >= 0.9
-    # the model ran on frames 1, 3, 5, 7, 9 and the last; the frames between were fused halfway
-    assert run.model_runs == 6
+    # the model read frame one on FIRST_READS crops, then frames 3, 5, 7, 9 and the last; the
+    # frames between were fused halfway
+    from core.tracks.fusion import run as fused_run
+    assert run.model_runs == fused_run.FIRST_READS + 5
     assert tracks.model_presence.shape == (10,) and np.all(tracks.model_presence[1:] > 0.5)
     assert tracks.model_xyz.shape == (10, len(JOINTS), 3)
     # hips-centred metres: the pelvis at the origin, the body about a metre and a half tall
@@ -483,6 +485,46 @@ class TruthModel:
                          world=np.zeros((39, 3)), pose_presence=1.0, crop=crop)
 
 
+class FirstCropModel(TruthModel):
+    """The stand-in model of ``TruthModel``, except that its first answer (frame one, on the crop
+    around the markers) puts both knees ``shift`` px (2,) off: the model misreading a pose on
+    one crop and not on the next."""
+
+    def __init__(self, source, truth, shift):
+        super().__init__(source, truth)
+        self.knee_shift, self.calls = np.asarray(shift, float), 0
+
+    def run(self, image, crop):
+        lm = super().run(image, crop)
+        self.calls += 1
+        if self.calls == 1:
+            for name in ("knee_l", "knee_r"):
+                lm.xy[LIMB_LANDMARK[name]] += self.knee_shift
+        return lm
+
+
+def test_frame_one_takes_the_answer_nearest_the_markers(walk_case, monkeypatch):
+    from core.tracks.fusion import run as fused_run
+    truth = _truth(walk_case)
+    torso = np.hypot(*(truth[0, J["neck"]] - truth[0, J["pelvis"]]))
+    knees = [J["knee_l"], J["knee_r"]]
+    reads_default = fused_run.FIRST_READS
+
+    def knee_errors(reads):
+        monkeypatch.setattr(fused_run, "FIRST_READS", reads)
+        source = _Frames(walk_case.clip_path)
+        model = FirstCropModel(source, truth, shift=(0.3 * torso, 0.0))
+        run, tracks = _run(source, read_markers(walk_case.markers_path), model)
+        assert model.calls - run.model_runs == 0
+        # from frame 3, the first the model reads after frame one
+        return np.hypot(*(tracks.xy[2:, knees] - truth[2:, knees]).transpose(2, 0, 1)) / torso
+    # one read: the knees' definitions are learned from the misread answer, and the knees of
+    # every frame the model reads right sit off by what was learned
+    assert np.all(knee_errors(1) > 0.15)
+    # the second read lies nearer the markers: the definitions start from it
+    assert np.all(knee_errors(reads_default) < 0.05)
+
+
 def _wrist_errors(walk_case, keys, wrong):
     truth = _truth(walk_case)
     torso = np.hypot(*(truth[0, J["neck"]] - truth[0, J["pelvis"]]))
@@ -607,6 +649,24 @@ def test_a_close_swap_is_won_back_and_the_frames_since_relabelled(rng):
     assert {g for _f, _l, g in rows} == {1}
 
 
+def test_a_group_swapped_alone_costs_more_than_a_whole_mirror(rng, monkeypatch):
+    base = _labellings(rng)
+    start = _legs_at(base, 220.0, 180.0)
+    # the legs just past each other: continuity alone would swap them, by a little
+    crossed = _legs_at(base, 199.0, 201.0)
+    monkeypatch.setattr(sides, "SPLIT", 0.0)
+    chain = sides.SideChain(start, start[(False, False)], 100.0)
+    assert chain.propose(crossed, 100.0)[0] == (False, True)
+    # the model mirrors whole bodies: swapping the legs alone, against its word, now costs
+    # more than the continuity it wins
+    monkeypatch.undo()
+    chain = sides.SideChain(start, start[(False, False)], 100.0)
+    assert chain.propose(crossed, 100.0)[0] == (False, False)
+    # while a whole mirror still costs no more than before (both groups overrule the model)
+    lm_mirror = {f: start[(not f[0], not f[1])] for f in start}
+    assert chain.propose(lm_mirror, 100.0)[0] == (True, True)
+
+
 def test_keys_on_a_limb_settle_its_side_group(rng):
     base = _labellings(rng)
     start = _legs_at(base, 220.0, 180.0)
@@ -622,7 +682,11 @@ def test_keys_on_a_limb_settle_its_side_group(rng):
     keys = {J["knee_l"]: crossed[(False, False)][J["knee_l"]]}
     flips, (cost, _back, _chosen, _c) = chain.propose(crossed, 100.0, keys=keys)
     unkeyed = chain.propose(crossed, 100.0)[1][0]
-    assert flips == (False, True) and cost[1, 1] - cost[1, 0] > unkeyed[1, 1] - unkeyed[1, 0]
+    # the key's vote: the legs' swap costs more than without it
+    plain, legs = (int(np.flatnonzero((sides.STATES == st).all(axis=1))[0])
+                   for st in ([0, 0], [0, 1]))
+    assert flips == (False, True)
+    assert cost[legs] - cost[plain] > unkeyed[legs] - unkeyed[plain]
     # keys on the upper body leave the legs' choice alone
     keys = {J["wrist_l"]: crossed[(False, False)][J["wrist_l"]]}
     assert chain.propose(crossed, 100.0, keys=keys)[0] == (False, True)

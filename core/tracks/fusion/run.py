@@ -15,6 +15,8 @@ from ...body import JOINT_INDEX, JOINTS
 from ..geometry import interpolate_unreliable, pixels_per_height
 from ..image import working_image
 from ..inputs import run_inputs
+from ..landmarks import crop_from_alignment
+from ..landmarks.blazepose import ALIGN_CENTRE, ALIGN_EXTENT
 from ..plan import PARTS, anatomical_length
 from . import identity, sides, steps
 from .definitions import JointDefinitions
@@ -49,6 +51,13 @@ COAST_CONF = 0.1
 # while the person is lost and both crops' answers lie on someone else (or on nobody), crops
 # SEARCH_SHIFT torso lengths either side of the prediction's are tried as well
 SEARCH_SHIFT = 1.0
+# frame one: the model reads the marked body on FIRST_READS crops, the first around the markers
+# (the crop the tracking goes on with) and each next one the alignment crop of the answer before
+# it (``crop_from_alignment``); the definitions and the sides start from the first answer unless
+# another lies nearer the markers by more than FIRST_MARGIN torso lengths (``steps.marker_fit``):
+# a small change of crop can flip the model's reading of a hard pose, front for back
+FIRST_READS = 3
+FIRST_MARGIN = 0.05
 # after LOOK_PATIENCE hidden frames, an answer within the body gate of where the body coasted
 # to is taken whatever its look, and the look is learned again from it
 LOOK_PATIENCE = 20
@@ -165,7 +174,7 @@ class FusedRun:
         self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
         self.look = identity.Look(identity.region_colours(image, xy))
         self.coast_from = None   # the first frame of the hidden run the joints coast through
-        lm = self._run_model(image, self.good_crop)
+        lm = self._first_answer(image, xy)
         presence, xyz = np.nan, None
         if lm is not None:
             # the labelling nearest the markers (the definitions still place each joint at its
@@ -183,6 +192,20 @@ class FusedRun:
         keyed[list(self.keyframes.get(self.first, {}))] = True
         self._append(self.first, xy.copy(), np.ones(len(JOINTS)), keyed, presence, xyz)
         self.started = True
+
+    def _first_answer(self, image, xy):
+        """The model's answer on frame one (``FIRST_READS``) against the markers xy (16, 2), or
+        None where the model gave none."""
+        best, best_fit, crop = None, np.inf, self.good_crop
+        for k in range(FIRST_READS):
+            lm = self._run_model(image, crop)
+            if lm is None:
+                break
+            fit = steps.marker_fit(lm, xy) + (0.0 if k == 0 else FIRST_MARGIN)
+            if fit < best_fit:
+                best, best_fit = lm, fit
+            crop = crop_from_alignment(lm.xy[ALIGN_CENTRE], lm.xy[ALIGN_EXTENT])
+        return best
 
     def _run_model(self, image, crop):
         self.model_runs += 1

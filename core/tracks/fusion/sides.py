@@ -1,18 +1,20 @@
-"""Which of the model's sides is the person's left: a chain over the frames, per side group.
+"""Which of the model's sides is the person's left: a chain over the frames and the side groups.
 
 The model says which side is left, but on faceless or turning figures it reads front as back
 and mirrors the body on many frames, and its answers are poor on some frames. Its word is
-therefore weighed against continuity, for each group of landmarks apart (the upper body:
-face, shoulders, arms; the lower body: hips, legs), by a two-state chain (``SideChain``) over
-the frames whose answers were taken. State 1 of a group on a frame swaps the model's labelling
-there. A path of states costs:
+therefore weighed against continuity, for each group of landmarks (the upper body: face,
+shoulders, arms; the lower body: hips, legs), by a chain (``SideChain``) over the frames whose
+answers were taken. Its state on a frame says, group by group, whether the model's labelling
+there is swapped. A path of states costs:
 - continuity: how far each labelled joint moved from the last answer's joints under the
   previous state (torso lengths, squared and capped so one wild joint cannot decide; the
   shoulders and hips, which move least, weigh most). It is measured between the model's
   answers, never against the tracker's prediction, which carries the tracker's own errors:
   after a few poor answers a prediction can sit nearer the mirrored labelling than the true
   one, and a choice made on it swaps the sides for good;
-- the model's word: CHAIN_PREFERENCE for every frame that overrules it;
+- the model's word: CHAIN_PREFERENCE for every group and frame that overrules it, and SPLIT
+  more for a frame that overrules it for one group and not the other: the model's own mirror
+  is of the whole body, so a group swapped alone is the likelier mistake;
 - the artist's keys: each keyed joint's distance to its key, at KEY_WEIGHT times a joint's
   continuity. A key on a whole limb settles its group's labelling on its frame; a single key
   is a strong vote but not the last word (the model may have confused that one joint alone,
@@ -105,81 +107,107 @@ CHAIN_PREFERENCE = 0.5
 CHAIN_WINDOW = 60
 
 
-def _single(g, flip):
+def single_flip(g, flip):
     """The candidates key that flips group g alone (or none)."""
     return tuple(flip if k == g else False for k in range(len(GROUPS)))
+
+
+# the groups' labellings taken together: state k swaps group g where bit g of k is set
+STATES = np.array([[(k >> g) & 1 for g in range(len(GROUPS))] for k in range(2 ** len(GROUPS))])
+# the cost of a state that overrules the model for some groups and not for others, per frame:
+# the model's own mirror is of the whole body (front read as back), while a group swapped alone
+# was more often the chain's own mistake
+SPLIT = 1.0
 
 
 @dataclass
 class _Entry:
     row: int            # the frame's row in the run
-    chosen: np.ndarray  # (n_groups,) int: the labelling kept for the frame
-    back: np.ndarray    # (n_groups, 2) int: each labelling's best predecessor
+    chosen: int         # the state (``STATES``) kept for the frame
+    back: np.ndarray    # (n_states,) int: each state's best predecessor
     keyed: bool = False  # a keyframe: the artist's word, never relabelled, nor what lies before
 
 
 class SideChain:
-    """Each side group's labelling as a two-state chain over the frames whose answers were
-    taken (module docstring), solved forwards by dynamic programming:
+    """The side groups' labellings as one chain over the frames whose answers were taken
+    (module docstring), its states the groups' labellings together (``STATES``), solved
+    forwards by dynamic programming:
 
-        V_t(s) = min_p [V_(t-1)(p) + continuity(x_t(s), x_(t-1)(p))] + u_t(s)
+        V_t(s) = min_p [V_(t-1)(p) + sum_g continuity_g(x_t(s_g), x_(t-1)(p_g))] + u_t(s)
 
-    x_t(s): the group's joints under state s on frame t; u_t(s): CHAIN_PREFERENCE where s
-    overrules the model, the keys, appearance. Each frame keeps every state's best predecessor
-    for CHAIN_WINDOW frames, so a best path that changed its mind names the frames to relabel.
+    x_t(s_g): group g's joints under its labelling s_g on frame t; u_t(s): CHAIN_PREFERENCE per
+    group that s overrules the model for, SPLIT where it overrules some groups and not all, the
+    keys and appearance per group. Each frame keeps every state's best predecessor for
+    CHAIN_WINDOW frames, so a best path that changed its mind names the frames to relabel.
 
     candidates: {flips tuple: (16, 2) px} our joints under each labelling on frame one;
     markers (16, 2) px: the frame-one joints; torso px.
     """
 
     def __init__(self, candidates, markers, torso):
-        self.cost = np.zeros((len(GROUPS), 2))
+        group_cost = np.zeros((len(GROUPS), 2))
         self.last = [[None, None] for _ in GROUPS]
         for g, (_idx, group) in enumerate(GROUPS):
             for s in (0, 1):
-                joints = candidates[_single(g, bool(s))][group]
-                self.cost[g, s] = continuity_cost(joints, markers[group], torso,
-                                                  CONTINUITY_WEIGHTS)
+                joints = candidates[single_flip(g, bool(s))][group]
+                group_cost[g, s] = continuity_cost(joints, markers[group], torso,
+                                                   CONTINUITY_WEIGHTS)
                 self.last[g][s] = joints.copy()
-        self.cost -= self.cost.min(axis=1, keepdims=True)
-        self.chosen = np.argmin(self.cost, axis=1)
-        self.history = deque([_Entry(0, self.chosen.copy(), np.zeros((len(GROUPS), 2), int))],
+        self.cost = np.array([sum(group_cost[g, state[g]] for g in range(len(GROUPS)))
+                              for state in STATES])
+        self.cost -= self.cost.min()
+        self.chosen = int(np.argmin(self.cost))
+        self.history = deque([_Entry(0, self.chosen, np.zeros(len(STATES), int))],
                              maxlen=CHAIN_WINDOW)
 
     def flips(self):
         """The labelling kept on the last frame: (n_groups,) tuple of bool."""
-        return tuple(bool(c) for c in self.chosen)
+        return tuple(bool(b) for b in STATES[self.chosen])
 
     def propose(self, candidates, torso, keys=None, appearance=None):
         """The labelling of a new answer: (flips tuple, the proposal for ``swaps`` and
-        ``commit``). candidates: {flips tuple: (16, 2) px} our joints under each labelling;
+        ``commit``: (costs (n_states,), best predecessors (n_states,), the chosen state,
+        candidates)). candidates: {flips tuple: (16, 2) px} our joints under each labelling;
         torso px; keys: None or {joint index: (2,) px} the frame's keyed joints; appearance:
         None or callable(joints (16, 2), group joints) -> relative D (1 = typical)."""
-        new = np.zeros((len(GROUPS), 2))
-        back = np.zeros((len(GROUPS), 2), int)
+        n = len(GROUPS)
+        cont = np.zeros((n, 2, 2))   # cont[g, s, p]: group g's continuity from p to s
+        unary = np.zeros((n, 2))     # unary[g, s]: the model's word and the keys
         for g, (_idx, group) in enumerate(GROUPS):
             for s in (0, 1):
-                joints = candidates[_single(g, bool(s))]
-                # V_t(s) = min_p [V_(t-1)(p) + continuity(x_t(s), x_(t-1)(p))] + u_t(s)
-                via = [self.cost[g, p] + continuity_cost(joints[group], self.last[g][p], torso,
-                                                         CONTINUITY_WEIGHTS)
-                       for p in (0, 1)]
-                back[g, s] = int(np.argmin(via))
-                new[g, s] = min(via) + (CHAIN_PREFERENCE if s else 0.0)
+                joints = candidates[single_flip(g, bool(s))]
+                for p in (0, 1):
+                    cont[g, s, p] = continuity_cost(joints[group], self.last[g][p], torso,
+                                                    CONTINUITY_WEIGHTS)
+                unary[g, s] = CHAIN_PREFERENCE if s else 0.0
                 if keys:
-                    new[g, s] += key_cost(joints, keys, group, torso)
-            if appearance is not None and abs(new[g, 1] - new[g, 0]) < AMBIGUOUS:
-                for s in (0, 1):
-                    new[g, s] += APPEARANCE_WEIGHT * appearance(candidates[_single(g, bool(s))],
-                                                                group)
-        chosen = np.argmin(new, axis=1)
-        return tuple(bool(c) for c in chosen), (new, back, chosen, candidates)
+                    unary[g, s] += key_cost(joints, keys, group, torso)
+            if appearance is not None:
+                # the group's choice as if alone (its best past under each labelling) is close
+                past = [self.cost[STATES[:, g] == p].min() for p in (0, 1)]
+                alone = [min(past[p] + cont[g, s, p] for p in (0, 1)) + unary[g, s]
+                         for s in (0, 1)]
+                if abs(alone[1] - alone[0]) < AMBIGUOUS:
+                    for s in (0, 1):
+                        unary[g, s] += APPEARANCE_WEIGHT * appearance(
+                            candidates[single_flip(g, bool(s))], group)
+        new = np.zeros(len(STATES))
+        back = np.zeros(len(STATES), int)
+        for k, state in enumerate(STATES):
+            # V_t(s) = min_p [V_(t-1)(p) + sum_g continuity_g] + u_t(s)
+            via = [self.cost[q] + sum(cont[g, state[g], STATES[q, g]] for g in range(n))
+                   for q in range(len(STATES))]
+            back[k] = int(np.argmin(via))
+            new[k] = (min(via) + sum(unary[g, state[g]] for g in range(n))
+                      + (SPLIT if 0 < state.sum() < n else 0.0))
+        chosen = int(np.argmin(new))
+        return tuple(bool(b) for b in STATES[chosen]), (new, back, chosen, candidates)
 
     def swaps(self, proposal):
         """(n_groups,) bool: groups whose best path says the last frame kept the wrong
         labelling (the track there is mirrored)."""
         _new, back, chosen, _c = proposal
-        return np.array([back[g, chosen[g]] != self.chosen[g] for g in range(len(GROUPS))])
+        return STATES[back[chosen]] != STATES[self.chosen]
 
     def commit(self, proposal, row, keys=None):
         """Take the proposal for the frame at ``row`` (keys: the frame's keyed joints
@@ -189,23 +217,23 @@ class SideChain:
         one)."""
         new, back, chosen, candidates = proposal
         relabel = []
-        for g in range(len(GROUPS)):
-            state = back[g, chosen[g]]
-            entries = list(self.history)
-            for k in range(len(entries) - 1, 0, -1):
-                entry = entries[k]
-                if entry.chosen[g] == state or entry.keyed:
-                    break
-                relabel.append((entries[k - 1].row + 1, entry.row, g))
-                entry.chosen[g] = state
-                state = entry.back[g, state]
-        self.cost = new - new.min(axis=1, keepdims=True)
+        state = back[chosen]
+        entries = list(self.history)
+        for k in range(len(entries) - 1, 0, -1):
+            entry = entries[k]
+            if entry.chosen == state or entry.keyed:
+                break
+            for g in np.flatnonzero(STATES[entry.chosen] != STATES[state]):
+                relabel.append((entries[k - 1].row + 1, entry.row, int(g)))
+            entry.chosen = state
+            state = entry.back[state]
+        self.cost = new - new.min()
         for g, (_idx, group) in enumerate(GROUPS):
             for s in (0, 1):
-                self.last[g][s] = candidates[_single(g, bool(s))][group].copy()
+                self.last[g][s] = candidates[single_flip(g, bool(s))][group].copy()
                 for k, j in enumerate(group):
                     if keys and j in keys:
                         self.last[g][s][k] = keys[j]
-        self.chosen = chosen.copy()
-        self.history.append(_Entry(row, chosen.copy(), back, bool(keys)))
+        self.chosen = chosen
+        self.history.append(_Entry(row, chosen, back, bool(keys)))
         return relabel

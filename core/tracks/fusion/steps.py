@@ -9,6 +9,7 @@ the body's lasting state (``Body``), so each can be tested alone.
     check_bone     the bones keep their lengths within foreshortening
     update         Kalman update, colour-model adaptation, body scale
     halfway        the model's answer on a frame it skipped, from the frames either side
+    marker_fit     how far an answer on frame one lies from the artist's markers
 """
 
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from ..sibling_search import AnchoredSearch, search_anchored_blocks
 from ...body import JOINT_INDEX, JOINTS
 from ..plan import PARTS
 from . import sides
+from .definitions import JointDefinitions
 
 HEAD_TOP, NECK, CHEST, PELVIS = (JOINT_INDEX[n] for n in ("head_top", "neck", "chest", "pelvis"))
 N = len(JOINTS)
@@ -191,6 +193,19 @@ def landmark_candidates(lm, definitions, correction=None):
         if correction is not None:
             candidates[flips] = candidates[flips] + correction
     return candidates
+
+
+def marker_fit(lm, markers):
+    """How far the model's answer lm lies from the artist's markers (16, 2) px: over the side
+    groups, the mean distance of the group's joints (under the definitions of landmarks alone,
+    ``JointDefinitions()``) to the markers under the nearer of its two labellings, summed, in
+    torso lengths of the markers."""
+    candidates = landmark_candidates(lm, JointDefinitions())
+    fit = 0.0
+    for g, (_idx, group) in enumerate(sides.GROUPS):
+        fit += min(float(np.mean(np.hypot(*(candidates[flips][group] - markers[group]).T)))
+                   for flips in (sides.single_flip(g, False), sides.single_flip(g, True)))
+    return fit / torso_of(markers)
 
 
 def model_xyz(lm):
