@@ -294,15 +294,16 @@ class FusedRun:
         present = lm.pose_presence >= PRESENT
         near = present and far <= steps.BODY_GATE * (1.0 + self.lost)
         distance, colours = self._look(image, lm)
+        looks_theirs = distance <= LOOK_GATE
         # hidden for long, an answer where the coasting body is: the person's look itself has
         # changed (a turn showing another side of the clothes, the light), not someone in front
         changed = (self.coast_from is not None and number - self.coast_from >= LOOK_PATIENCE
                    and present and far <= steps.BODY_GATE)
         if changed:
             self.look.relearn(colours)
-        elif near and distance <= LOOK_GATE:
+        elif near and looks_theirs:
             self.look.adapt(colours, distance)
-        if changed or (near and distance <= LOOK_GATE):
+        if changed or (near and looks_theirs):
             reading.landmarks, reading.cue_l, reading.rel_l = lm, cue, rel
             reading.xyz = steps.model_xyz(lm)
             # the crop the landmarks' own body implies, for the next frames
@@ -318,7 +319,7 @@ class FusedRun:
             if swapped.any():
                 self._swap_groups(swapped, pred, prev)   # undone: the answer was refused
             # an answer where the person should be, on someone else: the person is hidden
-            reading.hidden = self.coast_from is not None or (near and distance > LOOK_GATE)
+            reading.hidden = self.coast_from is not None or (near and not looks_theirs)
         return reading
 
     def _look(self, image, lm):
