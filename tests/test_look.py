@@ -95,6 +95,20 @@ def test_the_adapted_reference_follows_a_slow_change_and_ignores_a_doubtful_answ
     np.testing.assert_allclose(look.first, first)
 
 
+def test_the_adapted_reference_learns_only_the_regions_that_match():
+    # an answer whose trunk and arms match (a shared shirt) while its thighs and shins are
+    # someone else's trousers: taken (the median matches), but only the matching regions learn
+    first = np.array([[50, 40, 20], [60, 5, 30], [60, 5, 30], [30, 0, -30], [30, 0, -30]],
+                     np.float32)
+    look = identity.Look(first)
+    other = first + np.array([[0, 4, 0], [0, 4, 0], [0, 4, 0], [0, 25, 25], [0, 25, 25]],
+                             np.float32)
+    assert look.distance(other) < identity.ADAPT_BELOW
+    look.adapt(other, look.distance(other))
+    np.testing.assert_allclose(look.adapted[:3], first[:3] + (0, 0.4, 0), atol=1e-5)
+    np.testing.assert_allclose(look.adapted[3:], first[3:], atol=1e-5)
+
+
 class _Crowd:
     """A clip of the marked figure walking right at 5 px a frame while another walks left at
     4 px a frame in front of it (drawn over it), frames 1..24 at 320 x 240; ``answers`` are

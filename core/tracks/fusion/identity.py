@@ -16,7 +16,9 @@ turns). A region's difference from a reference is
     dE = sqrt((L_WEIGHT * dL)^2 + da^2 + db^2)
 
 and a skeleton's distance is the lower of the trunk's dE and the median dE over the regions,
-against the nearer of the two references. Someone else in front shows other colours on the
+against the nearer of the two references. The adapted reference learns region by region, each
+only from a colour near its own, so an answer taken on a shared shirt does not teach it someone
+else's trousers. Someone else in front shows other colours on the
 trunk and on most limbs; the marked person's own arm in front of the trunk changes the trunk
 alone, and a model's answer with a limb or two off the body changes those limbs alone.
 """
@@ -92,11 +94,17 @@ def region_colours(image, xy):
     return out
 
 
+def region_distances(a, b):
+    """(5,) dE of each region between two region colour arrays (5, 3):
+    dE = sqrt((L_WEIGHT dL)^2 + da^2 + db^2)."""
+    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    return np.sqrt((L_WEIGHT * d[:, 0]) ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+
+
 def colour_distance(a, b):
     """min(dE of the trunk, median dE over the regions) between two region colour arrays
     (5, 3), the trunk first."""
-    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
-    de = np.sqrt((L_WEIGHT * d[:, 0]) ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2)
+    de = region_distances(a, b)
     return float(min(de[0], np.median(de)))
 
 
@@ -120,7 +128,14 @@ class Look:
 
     def adapt(self, colours, distance):
         """Fold a taken answer's ``region_colours`` (5, 3), at its ``distance``, into the adapted
-        reference: x_ref <- (1 - ADAPT_RATE) x_ref + ADAPT_RATE x, where distance < ADAPT_BELOW
-        (a new array: a copy of the run tracking backwards keeps its own)."""
+        reference, region by region: x_ref <- (1 - ADAPT_RATE) x_ref + ADAPT_RATE x where the
+        distance and the region's own dE from the reference are both below ADAPT_BELOW (a new
+        array: a copy of the run tracking backwards keeps its own)."""
         if distance < ADAPT_BELOW:
-            self.adapted = (1.0 - ADAPT_RATE) * self.adapted + ADAPT_RATE * colours
+            colours = np.asarray(colours, np.float32)
+            # each region learns only where its own colour lies within ADAPT_BELOW of the
+            # reference: an answer taken on its trunk alone (someone else's limbs) or on its
+            # limbs alone (someone else's trunk) must not teach the reference the other's colours
+            rate = np.where(region_distances(colours, self.adapted) < ADAPT_BELOW,
+                            ADAPT_RATE, 0.0)[:, None]
+            self.adapted = (1.0 - rate) * self.adapted + rate * colours
