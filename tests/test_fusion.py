@@ -11,9 +11,11 @@ import pytest
 from core.errors import VidmocapError
 from core.io.formats import Markers, Tracks, read_markers, read_tracks, write_tracks
 from core.tracks.fusion import sides, steps
-from core.tracks.fusion.definitions import JointDefinitions, landmark_frames
+from core.tracks.fusion.definitions import (LIMB_MISREAD, LIMB_OFFSET_CAP, JointDefinitions,
+                                           landmark_frames)
 from core.tracks.kalman import ConstantAccelerationKalman
 from core.tracks.landmarks import LIMB_LANDMARK, MIRROR, ModelUnreadable
+from core.tracks.landmarks.joints import HIPS, SHOULDERS
 from core.tracks.landmarks import model as model_file
 from core.body import JOINT_INDEX, JOINTS
 from core.io.video import open_video
@@ -62,12 +64,27 @@ def test_a_limb_offset_is_capped_at_a_share_of_its_bone(rng):
     lm = _landmarks(rng)
     xy = JointDefinitions().apply(lm)
     wrist = J["wrist_l"]
-    xy[wrist] += [0.0, 200.0]     # an absurd marker: far below the wrist landmark
+    xy[wrist] += [0.0, 30.0]      # a marker well off the wrist landmark (its bone is ~45 px)
     d = JointDefinitions()
     d.learn(lm, xy)
     bone = np.hypot(*(lm[LIMB_LANDMARK["wrist_l"]] - lm[LIMB_LANDMARK["elbow_l"]]))
     off = np.hypot(*(d.apply(lm)[wrist] - lm[LIMB_LANDMARK["wrist_l"]]))
-    assert off == pytest.approx(0.3 * bone, rel=0.02)
+    assert off == pytest.approx(LIMB_OFFSET_CAP * bone, rel=0.02)
+
+
+def test_a_limb_marker_far_from_its_landmark_is_a_misreading_and_learns_no_offset(rng):
+    lm = _landmarks(rng)
+    xy = JointDefinitions().apply(lm)
+    torso = np.hypot(*(lm[list(SHOULDERS)].mean(axis=0) - lm[list(HIPS)].mean(axis=0)))
+    xy[J["knee_l"]] += [0.0, (LIMB_MISREAD + 0.1) * torso]   # the model read the knee elsewhere
+    xy[J["wrist_r"]] += [0.0, (LIMB_MISREAD - 0.1) * torso]  # nearer: a capped offset
+    d = JointDefinitions()
+    d.learn(lm, xy)
+    placed = d.apply(lm)
+    np.testing.assert_allclose(placed[J["knee_l"]], lm[LIMB_LANDMARK["knee_l"]], atol=1e-9)
+    bone = np.hypot(*(lm[LIMB_LANDMARK["wrist_r"]] - lm[LIMB_LANDMARK["elbow_r"]]))
+    off = np.hypot(*(placed[J["wrist_r"]] - lm[LIMB_LANDMARK["wrist_r"]]))
+    assert off == pytest.approx(LIMB_OFFSET_CAP * bone, rel=0.02)
 
 
 # -- crop, fuse, bones, update --------------------------------------------------------------------

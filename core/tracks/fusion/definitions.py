@@ -15,7 +15,9 @@ known (frame one, every keyframe) by ridge-regularised least squares:
 
 so a joint whose frame is degenerate on that frame (the shoulder line seen end-on) keeps a small
 offset instead of a huge one. Limb joints (elbows, wrists, knees, ankles) sit at their landmark
-plus an offset in their bone's frame, capped at LIMB_OFFSET_CAP of the bone.
+plus an offset in their bone's frame, capped at LIMB_OFFSET_CAP of the bone; a limb marker
+further than LIMB_MISREAD torso lengths from its landmark learns no offset at all (on that frame
+the model misread the limb, and an offset learned from it would be carried into every frame).
 """
 
 import numpy as np
@@ -26,6 +28,9 @@ from ...body import JOINT_INDEX, JOINTS
 
 RIDGE = 0.02
 LIMB_OFFSET_CAP = 0.3
+# a limb joint further than LIMB_MISREAD torso lengths from its own landmark is the model's
+# misreading on that frame, not the artist's convention for the joint: it learns no offset
+LIMB_MISREAD = 0.5
 _LIMB_PARENT = {"elbow_l": "shoulder_l", "wrist_l": "elbow_l", "elbow_r": "shoulder_r",
                 "wrist_r": "elbow_r", "knee_l": "hip_l", "ankle_l": "knee_l",
                 "knee_r": "hip_r", "ankle_r": "knee_r"}
@@ -85,6 +90,10 @@ class JointDefinitions:
             # c = (M^T M + lambda s^2 I)^-1 M^T (m - A)
             c = np.linalg.solve(m.T @ m + RIDGE * s2 * np.eye(2), m.T @ (xy[j] - a[j]))
             if JOINTS[j] in _LIMB_PARENT:
+                own = np.asarray(lm)[LIMB_LANDMARK[JOINTS[j]]]
+                if np.hypot(*(xy[j] - own)) > LIMB_MISREAD * np.sqrt(s2):
+                    self.coef[j] = 0.0
+                    continue
                 # |a E1 + b E2| = |c| |E1| (E2 is E1 turned): at most the cap times the bone
                 norm = float(np.hypot(*c))
                 if norm > LIMB_OFFSET_CAP:
