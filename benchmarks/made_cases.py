@@ -18,7 +18,9 @@
   flex to 70 degrees, the spine 25 more, the knees give, the arms hang and reach); the trunk is
   near-horizontal at the bottom.
 - ``arms-raised``: a person raises both arms above the head and lowers them again, twice.
-  The last two are held-out-like motions the bench's renders lack; procedural motions
+- ``cartwheel``: cartwheels in a star, one turn a second, rolling sideways: the body turns
+  right round in the image plane, upside down on every turn.
+  The last three are held-out-like motions the bench's renders lack; procedural motions
   (core.sample.motion's forward kinematics, constant bone lengths) rendered by
   ``core.sample.render.render_case``.
 
@@ -217,9 +219,47 @@ def arms_raised_motion(n=FRAMES, *, height_m=1.75, heading_deg=-15.0):
     return _standing(rot, n, height_m, heading_deg)
 
 
-def _procedural(motion, seed):
+CARTWHEEL_ROLL = 0.3
+
+
+def cartwheel_motion(n=FRAMES, *, height_m=1.70, period_s=1.0, heading_deg=-20.0):
+    """Cartwheels: the body in a star (arms raised to a V, legs apart) turning about its own
+    front-to-back axis, one turn every ``period_s``, rolling sideways along the floor with a
+    hand or a foot on it: (n, 16, 3) world metres.
+
+    phi(t) = 2 pi t / period_s; the pelvis travels ROLL x phi(t) x the star's radius sideways
+    (hands and feet land nearer together than a rolling wheel's spokes would), and each frame is
+    lifted so that its lowest wrist or ankle touches the floor."""
+    t = np.arange(n) / FPS
+    phi = 2.0 * math.pi * t / period_s
+    # a breath of bend at the knees and elbows, as a gymnast's star is not rigid
+    bend = np.radians(6.0) * (1.0 + np.sin(phi))
+    rot = {"pelvis": rot_y(-phi)}
+    out = {"l": 1.0, "r": -1.0}
+    for side in ("l", "r"):
+        rot[f"upper_arm_{side}"] = rot_y(-out[side] * np.radians(135.0)) @ rot_x(bend * 0.5)
+        rot[f"forearm_{side}"] = rot_x(-bend)
+        rot[f"thigh_{side}"] = rot_y(-out[side] * np.radians(35.0)) @ rot_x(-bend * 0.5)
+        rot[f"shin_{side}"] = rot_x(bend)
+    root = np.zeros((n, 3))
+    heading = np.full(n, math.radians(heading_deg))
+    xyz = forward_kinematics(rot, root, heading, height_m=height_m)
+    ends = [JOINT_INDEX[j] for j in ("wrist_l", "wrist_r", "ankle_l", "ankle_r")]
+    radius = float(np.median(np.linalg.norm(xyz[:, ends] - xyz[:, [JOINT_INDEX["pelvis"]]],
+                                            axis=2)))
+    # rolling: x = ROLL r phi along the body's own left-right line, then onto the floor
+    across = np.array([math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg)),
+                       0.0])
+    travel = CARTWHEEL_ROLL * radius * phi
+    xyz = xyz + travel[:, None, None] * across - 0.5 * travel[-1] * across
+    xyz[:, :, 2] += 0.05 * height_m - xyz[:, ends, 2].min(axis=1)[:, None]
+    return xyz
+
+
+def _procedural(motion, seed, pan=False):
     def make(out_dir):
-        render.render_case(out_dir, motion=motion(), image_size=SIZE, seed=seed, fps=FPS)
+        render.render_case(out_dir, motion=motion(), image_size=SIZE, seed=seed, fps=FPS,
+                           pan=pan)
         return out_dir
     return make
 
@@ -230,7 +270,8 @@ MADE = {"two-people": make_two_people, "passers-by": make_passers_by,
         "waver-passed": _crossing("waver-passed", 60),
         "two-crossings": _crossing("two-crossings", 70),
         "bend-over": _procedural(bend_over_motion, 13),
-        "arms-raised": _procedural(arms_raised_motion, 14)}
+        "arms-raised": _procedural(arms_raised_motion, 14),
+        "cartwheel": _procedural(cartwheel_motion, 16)}
 
 
 def make_all(folder, *, log=None):

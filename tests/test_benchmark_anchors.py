@@ -217,6 +217,17 @@ def test_made_held_out_like_motions():
         wrist = raised[:, JOINT_INDEX[f"wrist_{side}"], 2]
         assert wrist.max() > raised[:, JOINT_INDEX["head_top"], 2].max()
         assert wrist[0] < raised[0, JOINT_INDEX[f"shoulder_{side}"], 2]
+    # cartwheels: rigid bones, a hand or a foot on the floor on every frame, the trunk turning
+    # right round (upside down once a turn) while the body travels sideways
+    wheel = made_cases.cartwheel_motion()
+    lengths = bone_lengths_over_frames(wheel)
+    np.testing.assert_allclose(lengths, lengths[:1].repeat(len(wheel), 0), atol=1e-9)
+    ends = [JOINT_INDEX[n] for n in ("wrist_l", "wrist_r", "ankle_l", "ankle_r")]
+    lowest = wheel[:, ends, 2].min(axis=1)
+    assert lowest.min() > 0.0 and np.ptp(lowest) < 1e-9
+    trunk = wheel[:, JOINT_INDEX["neck"]] - wheel[:, JOINT_INDEX["pelvis"]]
+    assert trunk[0, 2] > 0.0 and trunk[15, 2] < -0.9 * np.linalg.norm(trunk[15])
+    assert np.ptp(wheel[:, JOINT_INDEX["pelvis"], 0]) > 2.0
 
 
 def test_a_failed_method_scores_lost(tmp_path):

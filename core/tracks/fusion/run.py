@@ -172,6 +172,7 @@ class FusedRun:
         self.carry = np.zeros((len(JOINTS), 2))
         self.carry_frame = np.full(len(JOINTS), -1, np.int64)
         self.good_crop = steps.crop_for(xy)   # the crop the last taken landmarks imply
+        self.good_frame = self.first          # and its frame
         self.look = identity.Look(identity.region_colours(image, xy))
         self.coast_from = None   # the first frame of the hidden run the joints coast through
         lm = self._first_answer(image, xy)
@@ -243,13 +244,16 @@ class FusedRun:
         work, offset: ``_work`` of this frame for pred. Updates the run's lost count, crop and
         side chain. Returns a ``steps.Reading``."""
         torso = torso_of(prev.xy)
-        crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, self.lost)
+        # frames since the last good crop (a copy tracking backwards counts them backwards)
+        since = abs(number - self.good_frame)
+        crop = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, self.lost,
+                               since)
         lm = self._run_model(image, crop)
         if self.lost > 0:
             # while lost, the crop the prediction implies is tried too: the track often still
             # holds the body where the model's presence dipped, and the grown crop around
             # where it was last held shows the body too small or not at all
-            near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0)
+            near = steps.crop_near(0.5 * (pred + prev.xy), self.good_crop, self.held, 0, since)
             answers = [lm, self._run_model(image, near)]
             looks = [self._look(image, a) for a in answers]
             if min(d for d, _colours in looks) > LOOK_GATE:
@@ -307,7 +311,7 @@ class FusedRun:
             reading.landmarks, reading.cue_l, reading.rel_l = lm, cue, rel
             reading.xyz = steps.model_xyz(lm)
             # the crop the landmarks' own body implies, for the next frames
-            self.good_crop = steps.crop_for(cue)
+            self.good_crop, self.good_frame = steps.crop_for(cue), number
             reading.refound = self.lost > 0
             self.lost = 0
             relabel = self.chain.commit(proposal, number - self.first, fixed or None)
