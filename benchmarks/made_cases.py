@@ -219,6 +219,7 @@ def arms_raised_motion(n=FRAMES, *, height_m=1.75, heading_deg=-15.0):
     return _standing(rot, n, height_m, heading_deg)
 
 
+# the share of a rolling wheel's travel a cartwheel covers (``cartwheel_motion``)
 CARTWHEEL_ROLL = 0.3
 
 
@@ -256,10 +257,9 @@ def cartwheel_motion(n=FRAMES, *, height_m=1.70, period_s=1.0, heading_deg=-20.0
     return xyz
 
 
-def _procedural(motion, seed, pan=False):
+def _procedural(motion, seed):
     def make(out_dir):
-        render.render_case(out_dir, motion=motion(), image_size=SIZE, seed=seed, fps=FPS,
-                           pan=pan)
+        render.render_case(out_dir, motion=motion(), image_size=SIZE, seed=seed, fps=FPS)
         return out_dir
     return make
 

@@ -45,13 +45,14 @@ CROP_PAD = 0.35
 # lost, the crop grows by REFIND_GROWTH per frame around where it was last held
 CROP_CHANGE = 1.3
 REFIND_GROWTH = 0.25
-# the crop turns at most CROP_TURN radians a frame from the last crop whose landmarks were
-# taken: a body turns in the image plane by a few tenths of a radian a frame at most (a
-# cartwheel at a turn a second: 0.2), while a filter overshooting a jerk can whip the predicted
-# trunk round by a right angle, and the model misreads a body turned that far in its crop
+REFIND_MAX_LOST = 4
+# the crop turns at most CROP_TURN radians a frame, over at most TURN_FRAMES frames (the model
+# reads every other frame), from the last crop whose landmarks were taken: a body turns in the
+# image plane by a few tenths of a radian a frame at most (a cartwheel at a turn a second: 0.2),
+# while a filter overshooting a jerk can whip the predicted trunk round by a right angle, and
+# the model misreads a body turned that far in its crop
 CROP_TURN = 0.35
 TURN_FRAMES = 2
-REFIND_MAX_LOST = 4
 # a block match further than GATE torso lengths (plus the joint's motion) from the prediction
 # keeps OUT_OF_GATE of its weight
 GATE = 0.6
@@ -155,11 +156,11 @@ def crop_for(xy, *, margin=CROP_MARGIN, theta=None):
 
 def crop_near(pred, good, held, lost, frames=1):
     """The crop of a frame: ``crop_for`` the prediction pred (16, 2), its side kept within
-    CROP_CHANGE and its turn within CROP_TURN a frame (over ``frames`` frames, at most
-    TURN_FRAMES) of the last crop whose landmarks were taken (``good``: a wild prediction must not blow the crop up nor spin
-    it round). After ``lost`` frames without landmarks the person is looked for
-    where it was last held (held (16, 2)): the last good crop's turn and side, grown by
-    REFIND_GROWTH per lost frame (up to REFIND_MAX_LOST frames)."""
+    CROP_CHANGE and its turn within CROP_TURN a frame (over ``frames`` frames since, at most
+    TURN_FRAMES) of the last crop whose landmarks were taken (``good``: a wild prediction must
+    not blow the crop up nor spin it round). After ``lost`` frames without landmarks the person
+    is looked for where it was last held (held (16, 2)): the last good crop's turn and side,
+    grown by REFIND_GROWTH per lost frame (up to REFIND_MAX_LOST frames)."""
     if lost > 0:
         grow = 1.0 + REFIND_GROWTH * min(lost, REFIND_MAX_LOST)
         return Crop((float(held[PELVIS, 0]), float(held[PELVIS, 1])), good.side * grow,
