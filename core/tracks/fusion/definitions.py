@@ -82,18 +82,19 @@ class JointDefinitions:
     def learn(self, lm, xy, joints=None):
         """Learn (a_j, b_j) of ``joints`` (indices; default all) from landmarks lm (39, 2) and
         our joints xy (16, 2) on the same frame, pixels."""
+        lm = np.asarray(lm)
         a, e1, e2 = landmark_frames(lm)
-        s2 = max(float(np.sum((np.asarray(lm)[list(SHOULDERS)].mean(0)
-                               - np.asarray(lm)[list(HIPS)].mean(0)) ** 2)), 1.0)
+        s2 = max(float(np.sum((lm[list(SHOULDERS)].mean(0) - lm[list(HIPS)].mean(0)) ** 2)), 1.0)
         for j in (range(len(JOINTS)) if joints is None else joints):
+            limb = JOINTS[j] in _LIMB_PARENT
+            if limb and (np.hypot(*(xy[j] - lm[LIMB_LANDMARK[JOINTS[j]]]))
+                         > LIMB_MISREAD * np.sqrt(s2)):
+                self.coef[j] = 0.0   # the model misread this limb here (LIMB_MISREAD)
+                continue
             m = np.column_stack([e1[j], e2[j]])
             # c = (M^T M + lambda s^2 I)^-1 M^T (m - A)
             c = np.linalg.solve(m.T @ m + RIDGE * s2 * np.eye(2), m.T @ (xy[j] - a[j]))
-            if JOINTS[j] in _LIMB_PARENT:
-                own = np.asarray(lm)[LIMB_LANDMARK[JOINTS[j]]]
-                if np.hypot(*(xy[j] - own)) > LIMB_MISREAD * np.sqrt(s2):
-                    self.coef[j] = 0.0
-                    continue
+            if limb:
                 # |a E1 + b E2| = |c| |E1| (E2 is E1 turned): at most the cap times the bone
                 norm = float(np.hypot(*c))
                 if norm > LIMB_OFFSET_CAP:

@@ -18,9 +18,9 @@ turns). A region's difference from a reference is
 and a skeleton's distance is the lower of the trunk's dE and the median dE over the regions,
 against the nearer of the two references. The adapted reference learns region by region, each
 only from a colour near its own, so an answer taken on a shared shirt does not teach it someone
-else's trousers. Someone else in front shows other colours on the
-trunk and on most limbs; the marked person's own arm in front of the trunk changes the trunk
-alone, and a model's answer with a limb or two off the body changes those limbs alone.
+else's trousers. Someone else in front shows other colours on the trunk and on most limbs; the
+marked person's own arm in front of the trunk changes the trunk alone, and a model's answer with
+a limb or two off the body changes those limbs alone.
 """
 
 import cv2
