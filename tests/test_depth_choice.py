@@ -10,6 +10,8 @@ from core.skeleton.reconstruct import (FOREARM_TURN, _group_unary, forearm_turn_
                              hinge_twist)
 from core.body import JOINT_INDEX
 from core.sample import look_at_camera, project, run_motion, walk_motion, wave_motion
+from core.sample.camera import world_to_camera
+from core.skeleton.model_depth import relative_depths
 
 
 def _states_and_truth(known, limb):
@@ -93,6 +95,50 @@ def test_key_triangle_rise_is_measured_from_any_side(heading_deg, rise_share):
         assert width == pytest.approx(table_width, rel=0.03)
     else:
         assert width / rise == pytest.approx(table_width / table_rise, rel=0.01)
+
+
+def _rotate_about(points, centre, axis, angle):
+    """points (F, K, 3) turned by ``angle`` (F,) rad about the line through centre (F, 3) along
+    the unit axis (3,) (Rodrigues)."""
+    v = points - centre[:, None]
+    cos, sin = np.cos(angle)[:, None, None], np.sin(angle)[:, None, None]
+    return (centre[:, None] + v * cos + np.cross(axis, v) * sin
+            + axis * (v @ axis)[..., None] * (1.0 - cos))
+
+
+def test_key_triangle_rise_is_measured_where_the_model_has_the_spine_across_the_view():
+    """A walker facing the camera hunches towards it on 40 of 60 frames: the trunk above the
+    pelvis leans 40 degrees forwards and the shoulders, neck and head fold a further 40 about
+    the chest. The image's rise over the spine on those frames is a bend's, not the body's:
+    from every frame the rise comes out more than 10 % short; measured on the quarter of the
+    frames where the model's 3D (here the true body's) has the spine nearest the image plane
+    it comes back within 2 %."""
+    height = 1.75
+    world = walk_motion(60, fps=30.0, height_m=height, speed_mps=0.3, heading_deg=0.0, seed=3)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=900.0,
+                            image_size=(960, 540))
+    table = table_lengths(height)
+    upper = [JOINT_INDEX[j] for j in ("chest", "neck", "head_top", "shoulder_l", "shoulder_r",
+                                       "elbow_l", "elbow_r", "wrist_l", "wrist_r")]
+    folded = upper[1:]
+    bend = np.where((np.arange(60) >= 15) & (np.arange(60) < 55), np.radians(40.0), 0.0)
+    axis = np.array([1.0, 0.0, 0.0])  # the body's left-right line (it walks along +y, facing -y)
+    true_rise = np.linalg.norm(0.5 * (world[0, JOINT_INDEX["shoulder_l"]]
+                                      + world[0, JOINT_INDEX["shoulder_r"]])
+                               - world[0, JOINT_INDEX["chest"]])
+    bent = world.copy()
+    bent[:, upper] = _rotate_about(world[:, upper], world[:, JOINT_INDEX["pelvis"]], axis, bend)
+    bent[:, folded] = _rotate_about(bent[:, folded], bent[:, JOINT_INDEX["chest"]], axis, bend)
+    xy = project(bent, camera)
+    spine_depth = relative_depths(world_to_camera(bent, camera))[:, JOINT_INDEX["pelvis"]]
+    assert np.abs(spine_depth[15:55]).min() > 0.5  # the hunch leans the spine out of the plane
+
+    def rise_of(**kwargs):
+        clavicle, width = key_triangle_shape(xy, table, 0.95, **kwargs)
+        return np.sqrt(clavicle ** 2 - 0.25 * width ** 2)
+
+    assert rise_of() < 0.9 * true_rise
+    assert rise_of(spine_depth=spine_depth) == pytest.approx(true_rise, rel=0.02)
 
 
 def test_leg_abduction_limit_rejects_a_leg_swung_out_to_the_side():

@@ -35,6 +35,10 @@ FACING_SHARE = 0.6
 # a frame whose rise over spine is further than this share from the clip's median does not
 # measure the key triangle's width
 SHARE_TOLERANCE = 0.2
+# with the landmark model's 3D, the key triangle's rise over the spine is measured on this share
+# of the frames, those where the model has the spine nearest the image plane (a trunk bent
+# towards or away from the camera foreshortens its upper part, the rise, more than the spine)
+SPINE_ACROSS_SHARE = 0.25
 # the legs' left/right agreement (SolveOptions.leg_agreement): a pair whose two sides' clip
 # lengths differ by a log ratio d keeps the weight exp(-(d / LEG_AGREEMENT_LOG)^2 / 2) on the
 # clip's length, the rest on the trunk's proportion
@@ -94,7 +98,7 @@ def table_lengths(height_m):
     return lengths
 
 
-def key_triangle_shape(xy, table, quantile, confidence=None):
+def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     """The key triangle's (clavicle, shoulder width), metres, from tracks xy (F, 16, 2) px.
 
     Its rise (chest to the shoulder line's midpoint) and the spine (pelvis to chest) both run
@@ -128,7 +132,13 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
     table_half = 0.5 * table["shoulder_width"]
     table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
     frame_share = rise_px / np.maximum(spine_px, 1e-6)
-    share = weighted_quantile(frame_share, spine_weight, 0.5)
+    share_weight = spine_weight
+    if spine_depth is not None:
+        out_of_plane = np.abs(np.nan_to_num(spine_depth, nan=1.0))
+        across = out_of_plane <= np.quantile(out_of_plane, SPINE_ACROSS_SHARE)
+        if np.any(spine_weight[across] > 0):
+            share_weight = np.where(across, spine_weight, 0.0)
+    share = weighted_quantile(frame_share, share_weight, 0.5)
     table_share = table_rise / table["spine"]
     rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
     hips_px = np.linalg.norm(xy[:, JOINT_INDEX["hip_l"]] - xy[:, JOINT_INDEX["hip_r"]], axis=1)
@@ -149,7 +159,7 @@ def key_triangle_shape(xy, table, quantile, confidence=None):
 
 
 def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m, *, options,
-                      noise_px, fps=30.0):
+                      noise_px, fps=30.0, spine_depth=None):
     """Bone lengths re-proportioned from the clip: {bone or "shoulder_width": m}.
 
     The key triangle's shape from key_triangle_shape. Then, with the triangle at that size,
@@ -164,14 +174,15 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     bound alike, so one pass is exact). The key triangle
     comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``; with
     ``options.torso_pose`` following core.skeleton.torso_pose.choose_torso_axes), else
-    from track_key_triangle. fps: the clip's frame rate (frames per second).
+    from track_key_triangle. fps: the clip's frame rate (frames per second); spine_depth:
+    key_triangle_shape's.
     """
     quantile = options.length_quantile
     clip_wide = options.clip_depth_choice and options.p3p_seed
     p3p_seed = options.p3p_seed
     shaped = dict(table)
-    clavicle, shaped["shoulder_width"] = key_triangle_shape(xy, table, quantile,
-                                                                   confidence)
+    clavicle, shaped["shoulder_width"] = key_triangle_shape(xy, table, quantile, confidence,
+                                                            spine_depth)
     shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
     if clip_wide:
         torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, shaped,

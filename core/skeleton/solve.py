@@ -127,13 +127,15 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
     smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     table = table_lengths(height_m)
+    cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
                                  height_m, options=options,
                                  noise_px=length_jitter_px(xy, leg_cap=options.leg_jitter_cap),
-                                 fps=tracks.fps)
+                                 fps=tracks.fps,
+                                 spine_depth=None if cue is None
+                                 else cue.depth[:, JOINT_INDEX["pelvis"]])
                if options.clip_lengths else table)
     report("centre to fringe")
-    cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None
     xyz = reconstruct_joints(smooth_xy, confidence, focal_px, principal_point, lengths,
                              options=options, frame_numbers=tracks.frames, fps=tracks.fps,
                              cue=cue)
