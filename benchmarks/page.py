@@ -550,8 +550,9 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
               "the bone's length. The solves run in run.py's own process (not pinned to one CPU); "
               "extra columns are what run_3d reports beside the metrics. The subject's height "
               "(the solver's height_m, a user input: an animator types the actor's height) is the "
-              "actor's stature measured from gt.json: the median over frames of the head top's "
-              "height above the lower ankle (world Z), divided by 0.961 (the ankle joint sits "
+              "actor's stature measured from gt.json: the head top's height above the lower ankle "
+              "(world Z) on the frames the actor stands tallest (its 0.95 quantile over frames), "
+              "divided by 0.961 (the ankle joint sits "
               "0.039 of the height above the floor in core.body's proportions); column "
               "height_m. The row \"full, default height 1.75 m\" solves at the solver's default "
               "height instead: what a wrong height costs.", "",

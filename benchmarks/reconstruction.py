@@ -62,19 +62,26 @@ DEFAULT_HEIGHT_VARIANT = ("full, default height 1.75 m", {}, True)
 DEFAULT_HEIGHT_M = 1.75
 # ankle joint above the floor as a share of the standing height (core.body.REST_POSE_UNIT)
 ANKLE_HEIGHT_SHARE = 0.039
+# the share of frames on which the actor stands no taller than actor_stature_m's height (a high
+# quantile, not the maximum: one frame's head-top or ankle error does not set it)
+STANDING_QUANTILE = 0.95
 
 
 def actor_stature_m(case_dir):
-    """The actor's standing height from gt.json's world joints (Z up), metres: the median over
-    frames of the head top's height above the lower ankle, divided by 1 - ANKLE_HEIGHT_SHARE
-    (the ankle joint sits that share of the height above the floor); None without world joints."""
+    """The actor's standing height from gt.json's world joints (Z up), metres: the head top's
+    height above the lower ankle on the frames the actor stands tallest (its STANDING_QUANTILE
+    over frames), divided by 1 - ANKLE_HEIGHT_SHARE (the ankle joint sits that share of the
+    height above the floor); None without world joints. The median over frames understated it
+    wherever the actor bends or crouches through most of a clip (bench call: 1.43 m, standing
+    1.56 m), and the solve then shrank every bone."""
     with open(os.path.join(case_dir, "gt.json"), encoding="utf-8") as f:
         joints = json.load(f)["joints"]
     if not all("xyz_world" in joints[name] for name in ("head_top", "ankle_l", "ankle_r")):
         return None
     head, left, right = (np.asarray(joints[name]["xyz_world"], dtype=np.float64)[:, 2]
                          for name in ("head_top", "ankle_l", "ankle_r"))
-    return float(np.median(head - np.minimum(left, right)) / (1.0 - ANKLE_HEIGHT_SHARE))
+    rise = head - np.minimum(left, right)
+    return float(np.quantile(rise, STANDING_QUANTILE) / (1.0 - ANKLE_HEIGHT_SHARE))
 
 
 def _truth(case_dir):
