@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.skeleton.bone_lengths import table_lengths
@@ -9,7 +10,7 @@ from core.skeleton.camera import project as project_points
 from core.skeleton.key_triangle import KEY_INDEX, body_axes, choose_key_triangles
 from core.body import JOINT_INDEX
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
-from core.skeleton.torso_pose import choose_torso_axes, fit_torso_poses, torso_model
+from core.skeleton.torso_pose import choose_torso_poses, fit_torso_poses, torso_model
 
 FOCAL = 900.0
 SIZE = (960, 540)
@@ -55,7 +56,7 @@ def test_a_jumped_shoulder_does_not_turn_the_torso(rng):
     xy[20:44, shoulder] += [-10.0, -10.0]
     confidence[20:44, shoulder] = 0.9
     lengths = table_lengths(1.75)
-    torso = _angles_deg(choose_torso_axes(xy, confidence, FOCAL, CENTRE, lengths),
+    torso = _angles_deg(choose_torso_poses(xy, confidence, FOCAL, CENTRE, lengths)[0],
                         _axes_of(truth[:, KEY_INDEX]))
     key = choose_key_triangles(xy, confidence, FOCAL, CENTRE, lengths,
                                frame_numbers=np.arange(1, frames + 1))
@@ -63,3 +64,38 @@ def test_a_jumped_shoulder_does_not_turn_the_torso(rng):
     assert np.median(torso[20:44]) < 10.0
     assert torso[20:44].max() < 15.0
     assert np.median(triangle[20:44]) > 2.0 * np.median(torso[20:44])
+
+
+def test_the_torso_steadies_the_key_triangles_depth_under_slow_drift(rng):
+    """A walk at 45 degrees, 6 m away, every track drifting slowly (seeded noise smoothed over
+    5 frames, 1.5 px rms a coordinate, on a 36 px shoulder line), the lengths' spine and hips
+    10 % longer than the walker's, so the rigid torso's own depth sits off the truth. The key
+    triangle's chest depth against the truth, log(z / z_true) over the clip: from the triangle
+    alone it drifts with the three points; with the torso's depth (its frame-to-frame changes,
+    the triangle's level over RATIO_SIGMA_S) its mean size is lower and its swing (standard
+    deviation) under 0.65 of the triangle's (0.2-0.6 measured over nine seeds)."""
+    frames = 90
+    world = walk_motion(frames, fps=30.0, height_m=1.75, speed_mps=1.0, heading_deg=45.0, seed=5)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=FOCAL, image_size=SIZE)
+    truth = world_to_camera(world, camera)
+    drift = gaussian_filter1d(rng.standard_normal((frames, 16, 2)), 5.0, axis=0)
+    xy = project(world, camera) + 1.5 * drift / drift.std()
+    confidence = np.ones((frames, 16))
+    lengths = table_lengths(1.75)
+    for bone in ("spine", "hip_l", "hip_r"):
+        lengths[bone] *= 1.1
+    numbers = np.arange(1, frames + 1)
+    axes, chest_depth = choose_torso_poses(xy, confidence, FOCAL, CENTRE, lengths)
+    alone = choose_key_triangles(xy, confidence, FOCAL, CENTRE, lengths, frame_numbers=numbers,
+                                 torso_axes=axes)
+    steadied = choose_key_triangles(xy, confidence, FOCAL, CENTRE, lengths,
+                                    frame_numbers=numbers, torso_axes=axes,
+                                    chest_depth=chest_depth)
+    true_depth = truth[:, JOINT_INDEX["chest"], 2]
+    error, swing = {}, {}
+    for name, key in (("alone", alone), ("steadied", steadied)):
+        log_error = np.log(key[:, 2, 2] / true_depth)
+        error[name] = np.mean(np.abs(log_error))
+        swing[name] = np.std(log_error)
+    assert error["steadied"] < error["alone"]
+    assert swing["steadied"] < 0.65 * swing["alone"]

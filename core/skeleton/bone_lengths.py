@@ -18,7 +18,7 @@ from .calibrate import table_shoulder_width
 from .camera import pixel_rays
 from .key_triangle import KEY_INDEX, choose_key_triangles, track_key_triangle
 from ..body import BONES, JOINT_INDEX, bone_lengths
-from .torso_pose import choose_torso_axes
+from .torso_pose import choose_torso_poses
 
 # Bones whose lengths make up the standing height (head top to ankle), and the rest of the
 # height as fractions of it (core.body.REST_POSE_UNIT): ankle above the floor 0.039,
@@ -173,7 +173,7 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
     to the standing height ``height_m`` (a uniform scale of the triangle scales every depth and
     bound alike, so one pass is exact). The key triangle
     comes from choose_key_triangles with ``options.clip_depth_choice`` (and ``p3p_seed``; with
-    ``options.torso_pose`` following core.skeleton.torso_pose.choose_torso_axes), else
+    ``options.torso_pose`` following core.skeleton.torso_pose.choose_torso_poses' turn and depth), else
     from track_key_triangle. fps: the clip's frame rate (frames per second); spine_depth:
     key_triangle_shape's.
     """
@@ -185,12 +185,12 @@ def clip_bone_lengths(xy, confidence, focal_px, principal_point, table, height_m
                                                             spine_depth)
     shaped["clavicle_l"] = shaped["clavicle_r"] = clavicle
     if clip_wide:
-        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, shaped,
-                                        fps=fps)
-                      if options.torso_pose else None)
+        torso_axes, chest_depth = (choose_torso_poses(xy, confidence, focal_px,
+                                                      principal_point, shaped, fps=fps)
+                                   if options.torso_pose else (None, None))
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, shaped,
                                    frame_numbers=np.arange(1, len(xy) + 1), fps=fps,
-                                   torso_axes=torso_axes)
+                                   torso_axes=torso_axes, chest_depth=chest_depth)
     else:
         key = track_key_triangle(xy, focal_px, principal_point, shaped, p3p_seed=p3p_seed)
     depth = key[:, 2, 2]  # the chest's depth

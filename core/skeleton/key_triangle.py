@@ -21,6 +21,12 @@ KEY_INDEX = [JOINT_INDEX[name] for name in KEY_TRIANGLE]
 # (15, 3 and 2 frames at 30 fps)
 DEPTH_MEDIAN_S = 0.5
 DEPTH_SIGMA_S = 0.1
+# with the seven-point torso's depth (core.skeleton.torso_pose): the Gaussian (seconds) over
+# which the triangle's depth sets the level, the torso's giving the changes from frame to frame
+# (the rigid torso's own level is off wherever the person's trunk is not its proportions, and
+# shifts only slowly as the trunk bends; 1-5 s measured alike, 0.5 s let the triangle's drift
+# back in)
+RATIO_SIGMA_S = 2.0
 TURN_SMOOTH_S = 2.0 / 30.0
 # key-triangle choice: weights of an upright body (per unit of 1 - cos) and of the limbs' 2D
 # bends, and the scale of the body axes' second difference, rad/s^2 (0.1 per frame^2 at 30 fps)
@@ -99,7 +105,7 @@ def smooth_turns(rotations, fps):
     return Rotation.from_quat(quaternions).as_matrix()
 
 
-def smooth_key_triangles(key, model, chest_rays, fps):
+def smooth_key_triangles(key, model, chest_rays, fps, chest_depth=None):
     """The key triangle kept rigid and moved smoothly over the clip: (F, 3, 3) camera space m.
 
     A small image triangle gives a noisy pose (2 px on a 20 px shoulder line is 10 % of its
@@ -107,7 +113,11 @@ def smooth_key_triangles(key, model, chest_rays, fps):
     (R, chest) is fitted to its triangle (Kabsch, model (3, 3) in the body frame); the chest's
     depth goes through a running median (DEPTH_MEDIAN_S) and a Gaussian (DEPTH_SIGMA_S), the
     rotations through smooth_turns; the chest stays on its pixel's ray (chest_rays (F, 3),
-    z = 1). fps: the clip's frame rate (frames per second).
+    z = 1). fps: the clip's frame rate (frames per second); chest_depth (F,) m or None: the
+    seven-point torso's chest depth (core.skeleton.torso_pose), steadier than the triangle's
+    under a few pixels of slow drift but off by the rigid torso's proportions; then the depth
+    is z_torso exp(G * log(z_triangle / z_torso)), G a Gaussian of RATIO_SIGMA_S, before the
+    same smoothing.
     """
     frames = len(key)
     rotations = np.empty((frames, 3, 3))
@@ -117,7 +127,13 @@ def smooth_key_triangles(key, model, chest_rays, fps):
         rotations[t] = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
     rotations = smooth_turns(rotations, fps)
     median_frames = min(max(1, round(DEPTH_MEDIAN_S * fps)), frames)
-    depth = median_filter(key[:, 2, 2], size=median_frames, mode="nearest")
+    depth = key[:, 2, 2]
+    if chest_depth is not None:
+        # z = z_torso exp(G * log(z_triangle / z_torso)): the torso's changes, the triangle's level
+        level = gaussian_filter1d(np.log(depth / chest_depth), RATIO_SIGMA_S * fps,
+                                  mode="nearest")
+        depth = chest_depth * np.exp(level)
+    depth = median_filter(depth, size=median_frames, mode="nearest")
     depth = gaussian_filter1d(depth, DEPTH_SIGMA_S * fps, mode="nearest")
     chest = chest_rays * depth[:, None]
     return np.einsum("fij,kj->fki", rotations, model) + chest[:, None, :]
@@ -181,16 +197,17 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None, cue=N
 
 
 def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, frame_numbers,
-                         fps=30.0, torso_axes=None, cue=None):
+                         fps=30.0, torso_axes=None, cue=None, chest_depth=None):
     """The key triangle on every frame chosen over the whole clip: (F, 3, 3) camera space m.
 
     Candidates per frame: every closed-form pose (solveP3P), or, on a frame without one, each
     of the previous frame's candidates carried over by eqs 10-11. Viterbi over them
     (core.skeleton.depth_choice) with per-frame costs: an upright body and limb_facing_cost, with
-    ``torso_axes`` (F, 3, 3; rows left, up, forwards, core.skeleton.torso_pose.choose_torso_axes) the
+    ``torso_axes`` (F, 3, 3; rows left, up, forwards, core.skeleton.torso_pose.choose_torso_poses) the
     turn away from them (TORSO_WEIGHT), and the second difference of the body's axes between
-    frames; then smooth_key_triangles. fps: the clip's frame rate (frames per second); cue:
-    None or a core.skeleton.model_depth.ModelCue (choose_body_turn).
+    frames; then smooth_key_triangles (with ``chest_depth`` (F,) m, the torso's, as the
+    chest's depth). fps: the clip's frame rate (frames per second); cue: None or a
+    core.skeleton.model_depth.ModelCue (choose_body_turn).
     """
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],
                                lengths["shoulder_width"])
@@ -219,4 +236,5 @@ def choose_key_triangles(xy, confidence, focal_px, principal_point, lengths, *, 
                             cue=cue)
     chest_rays = np.concatenate([(key_xy[:, 2] - principal_point) / focal_px,
                                  np.ones((len(xy), 1))], axis=1)
-    return smooth_key_triangles(states[np.arange(len(xy)), path], model, chest_rays, fps)
+    return smooth_key_triangles(states[np.arange(len(xy)), path], model, chest_rays, fps,
+                                chest_depth)

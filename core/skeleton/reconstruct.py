@@ -22,7 +22,7 @@ from . import depth_choice, model_depth
 from .calibrate import calibrate_first_frame, key_triangle_model
 from .camera import pixel_rays
 from .key_triangle import KEY_INDEX, body_axes, choose_key_triangles, track_key_triangle
-from .torso_pose import choose_torso_axes
+from .torso_pose import choose_torso_poses
 from ..body import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE
 from ..errors import VidmocapError
 
@@ -257,12 +257,12 @@ def reconstruct_joints(xy, confidence, focal_px, principal_point, lengths, *, op
     """
     numbers = frame_numbers if frame_numbers is not None else np.arange(1, len(xy) + 1)
     if options.clip_depth_choice and options.p3p_seed:
-        torso_axes = (choose_torso_axes(xy, confidence, focal_px, principal_point, lengths,
-                                        fps=fps, cue=cue)
-                      if options.torso_pose else None)
+        torso_axes, chest_depth = (choose_torso_poses(xy, confidence, focal_px,
+                                                      principal_point, lengths, fps=fps, cue=cue)
+                                   if options.torso_pose else (None, None))
         key = choose_key_triangles(xy, confidence, focal_px, principal_point, lengths,
                                    frame_numbers=numbers, fps=fps, torso_axes=torso_axes,
-                                   cue=cue)
+                                   cue=cue, chest_depth=chest_depth)
         return _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths,
                                 options, fps=fps, cue=cue)[0]
     model = key_triangle_model(lengths["clavicle_l"], lengths["clavicle_r"],

@@ -3,8 +3,9 @@
     torso_model(lengths) -> (7, 3) m, TORSO_POINTS in the body frame
     fit_torso_poses(xy, confidence, scale, model, focal_px, principal_point, rotations,
                     translations) -> refined poses and their robust costs
-    choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, fps) -> (F, 3, 3), the
-        body's (left, up, forwards) on every frame from the torso's chosen poses
+    choose_torso_poses(xy, confidence, focal_px, principal_point, lengths, fps) -> the body's
+        (left, up, forwards) (F, 3, 3) and the chest's depth (F,) m on every frame, from the
+        torso's chosen poses
 
 The paper's key triangle (shoulders, chest; core.skeleton.key_triangle) is a three-point pose: a few
 pixels on one shoulder of a 20-50 px triangle turn it by tens of degrees (docs/history.md).
@@ -18,8 +19,10 @@ of them, refined and merged, and the clip chooses between them as core.skeleton.
 triangle's poses (upright body, the limbs' 2D bends, smooth turns, Viterbi), with their robust
 reprojection cost added; the chosen turns are smoothed over frames. The result regularises
 the key triangle's own choice (core.skeleton.key_triangle.choose_key_triangles, ``torso_axes``): the
-triangle keeps its exact three-point poses (its depth sets the bone lengths), the torso only
-says which of them turns the body the right way.
+triangle keeps its exact three-point turns, the torso says which of them turns the body the
+right way; and the torso's depth is the triangle's (``chest_depth``): seven points spanning
+the trunk place it far more steadily than three a shoulder line apart (a pixel of slow drift
+on a 20 px triangle moves it by a tenth of its depth).
 
 Body frame as core.skeleton.calibrate: metres, X to the person's left, Z up, the person faces -Y, the
 chest at the origin; camera space x right, y down, z forward; a pose maps body to camera,
@@ -215,10 +218,12 @@ def frame_candidates(xy, confidence, model, focal_px, principal_point):
     return out_r, out_t, out_cost
 
 
-def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps=30.0, cue=None):
-    """The body's axes on every frame from the torso's poses chosen over the clip: (F, 3, 3),
-    rows the unit left, up and forwards (left x up) in camera space, as the rows the key
-    triangle's choice compares (core.skeleton.key_triangle.body_axes).
+def choose_torso_poses(xy, confidence, focal_px, principal_point, lengths, *, fps=30.0,
+                       cue=None):
+    """The torso's poses chosen over the clip: (axes (F, 3, 3), chest_depth (F,) m). axes: rows
+    the unit left, up and forwards (left x up) in camera space, as the rows the key triangle's
+    choice compares (core.skeleton.key_triangle.body_axes); chest_depth: the chosen pose's chest
+    (the body frame's origin) z in camera space.
 
     xy (F, 16, 2) px, confidence (F, 16) in [0, 1], lengths {bone or "shoulder_width": m}.
     frame_candidates per frame; chosen over the clip by core.skeleton.key_triangle.choose_body_turn
@@ -234,7 +239,8 @@ def choose_torso_axes(xy, confidence, focal_px, principal_point, lengths, *, fps
     # each candidate's key triangle (its first three points)
     keys = np.einsum("fsij,kj->fski", rotations, model[:3]) + translations[:, :, None]
     path = choose_body_turn(keys, unary, xy, confidence, fps=fps, cue=cue)
-    turns = smooth_turns(rotations[np.arange(frames), path], fps)
+    chosen = np.arange(frames), path
+    turns = smooth_turns(rotations[chosen], fps)
     # the body frame's X (left) and Z (up) in the camera: columns of R
     left, up = turns[:, :, 0], turns[:, :, 2]
-    return np.stack([left, up, np.cross(left, up)], axis=1)
+    return np.stack([left, up, np.cross(left, up)], axis=1), translations[chosen][:, 2]
