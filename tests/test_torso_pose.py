@@ -10,6 +10,8 @@ from core.skeleton.camera import project as project_points
 from core.skeleton.key_triangle import KEY_INDEX, body_axes, choose_key_triangles
 from core.body import JOINT_INDEX
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
+from core.errors import VidmocapError
+from core.skeleton import torso_pose
 from core.skeleton.torso_pose import choose_torso_poses, fit_torso_poses, torso_model
 
 FOCAL = 900.0
@@ -99,3 +101,35 @@ def test_the_torso_steadies_the_key_triangles_depth_under_slow_drift(rng):
         swing[name] = np.std(log_error)
     assert error["steadied"] < error["alone"]
     assert swing["steadied"] < 0.65 * swing["alone"]
+
+
+def test_a_frame_without_a_planar_solution_starts_from_the_nearest_frames(monkeypatch):
+    """A trunk seen end-on (bent over towards the camera) can leave a frame without any planar
+    solution in front of the camera; that frame's candidates start from the nearest frame's
+    and fit its own points, instead of stopping the solve. Frames 10-14 of a walk get no
+    planar starts: their best candidates are the ones the frames' own starts give, within 1 mm
+    and 0.5 degrees."""
+    frames = 30
+    world = walk_motion(frames, fps=30.0, height_m=1.75, speed_mps=1.0, heading_deg=20.0, seed=4)
+    camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=FOCAL, image_size=SIZE)
+    xy = project(world, camera)
+    confidence = np.ones((frames, 16))
+    model = torso_model(table_lengths(1.75))
+    own_r, own_t, _own_cost = torso_pose.frame_candidates(xy, confidence, model, FOCAL, CENTRE)
+    planar = torso_pose.planar_starts
+    blind = {tuple(np.round(xy[t, KEY_INDEX[0]], 6)) for t in range(10, 15)}
+
+    def starts(xy_torso, *args):
+        return [] if tuple(np.round(xy_torso[0], 6)) in blind else planar(xy_torso, *args)
+
+    monkeypatch.setattr(torso_pose, "planar_starts", starts)
+    rotations, translations, costs = torso_pose.frame_candidates(xy, confidence, model, FOCAL,
+                                                                 CENTRE)
+    assert np.isfinite(costs[:, 0]).all()
+    for t in range(10, 15):
+        assert np.linalg.norm(translations[t, 0] - own_t[t, 0]) < 0.001
+        turn = Rotation.from_matrix(rotations[t, 0] @ own_r[t, 0].T).magnitude()
+        assert np.degrees(turn) < 0.5
+    monkeypatch.setattr(torso_pose, "planar_starts", lambda *args: [])
+    with pytest.raises(VidmocapError, match="no frame has a torso pose"):
+        torso_pose.frame_candidates(xy, confidence, model, FOCAL, CENTRE)

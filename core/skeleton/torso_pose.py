@@ -171,25 +171,34 @@ def torso_scale_px(xy):
 def frame_candidates(xy, confidence, model, focal_px, principal_point):
     """Every frame's distinct torso poses: (rotations (F, S, 3, 3), translations (F, S, 3),
     costs (F, S)), best first, S <= MAX_CANDIDATES; a frame with fewer repeats its last at an
-    infinite cost."""
+    infinite cost. A frame without a planar solution in front of the camera starts from the
+    nearest such frame's; only a clip without any raises VidmocapError."""
     frames = len(xy)
     xy_torso = xy[:, TORSO_INDEX]
     conf_torso = confidence[:, TORSO_INDEX]
     scale = torso_scale_px(xy)
-    owner, starts_r, starts_t = [], [], []
     cos_merge = np.cos(MERGE_ANGLE_RAD)
+    per_frame = []
     for t in range(frames):
         kept = []
         for rotation, translation in planar_starts(xy_torso[t], model, focal_px, principal_point):
             # starts as close as the merge angle refine to one pose: fit only the first
-            if all(0.5 * (np.sum(rotation * other) - 1.0) < cos_merge for other in kept):
-                kept.append(rotation)
-                owner.append(t)
-                starts_r.append(rotation)
-                starts_t.append(translation)
-    if not owner:
+            if all(0.5 * (np.sum(r * rotation) - 1.0) < cos_merge for r, _t in kept):
+                kept.append((rotation, translation))
+        per_frame.append(kept)
+    found = np.flatnonzero([len(kept) > 0 for kept in per_frame])
+    if found.size == 0:
         raise VidmocapError("no frame has a torso pose in front of the camera; check the focal "
                             "length and the torso's tracks")
+    owner, starts_r, starts_t = [], [], []
+    for t in range(frames):
+        # a frame without a planar solution in front of the camera (a trunk seen end-on, bent
+        # towards the camera) starts from the nearest frame's
+        source = per_frame[t] or per_frame[found[np.abs(found - t).argmin()]]
+        for rotation, translation in source:
+            owner.append(t)
+            starts_r.append(rotation)
+            starts_t.append(translation)
     owner = np.array(owner, dtype=np.int64)
     rotations, translations, costs = fit_torso_poses(
         xy_torso[owner], conf_torso[owner], scale[owner], model, focal_px, principal_point,
@@ -208,9 +217,6 @@ def frame_candidates(xy, confidence, model, focal_px, principal_point):
                 break
             if all(cosine[k, j] < cos_merge for j in kept):
                 kept.append(k)
-        if not kept:
-            raise VidmocapError(f"frame {t + 1}: no torso pose fits in front of the camera; "
-                                "check the focal length and the torso's tracks")
         for s in range(MAX_CANDIDATES):
             k = mine[kept[min(s, len(kept) - 1)]]
             out_r[t, s], out_t[t, s] = rotations[k], translations[k]
