@@ -106,13 +106,15 @@ def _rotate_about(points, centre, axis, angle):
             + axis * (v @ axis)[..., None] * (1.0 - cos))
 
 
-def test_key_triangle_rise_is_measured_where_the_model_has_the_spine_across_the_view():
-    """A walker facing the camera hunches towards it on 40 of 60 frames: the trunk above the
-    pelvis leans 40 degrees forwards and the shoulders, neck and head fold a further 40 about
-    the chest. The image's rise over the spine on those frames is a bend's, not the body's:
-    from every frame the rise comes out more than 10 % short; measured on the quarter of the
-    frames where the model's 3D (here the true body's) has the spine nearest the image plane
-    it comes back within 2 %."""
+@pytest.mark.parametrize("fold_deg", [40.0, 0.0])
+def test_key_triangle_is_measured_where_the_model_has_the_spine_across_the_view(fold_deg):
+    """A walker facing the camera bends towards it on 40 of 60 frames: the trunk above the
+    pelvis leans 50 degrees forwards, and the shoulders, neck and head fold ``fold_deg``
+    further about the chest. On those frames the image's rise is foreshortened: folded, its
+    share of the spine comes out more than 10 % short; either way the width over the rise
+    comes out more than a third too large. Measured on the quarter of the frames where the
+    model's 3D (here the true body's) has the spine nearest the image plane, the rise comes
+    back within 2 % and the width over the rise within 3 %."""
     height = 1.75
     world = walk_motion(60, fps=30.0, height_m=height, speed_mps=0.3, heading_deg=0.0, seed=3)
     camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=900.0,
@@ -121,24 +123,33 @@ def test_key_triangle_rise_is_measured_where_the_model_has_the_spine_across_the_
     upper = [JOINT_INDEX[j] for j in ("chest", "neck", "head_top", "shoulder_l", "shoulder_r",
                                        "elbow_l", "elbow_r", "wrist_l", "wrist_r")]
     folded = upper[1:]
-    bend = np.where((np.arange(60) >= 15) & (np.arange(60) < 55), np.radians(40.0), 0.0)
-    axis = np.array([1.0, 0.0, 0.0])  # the body's left-right line (it walks along +y, facing -y)
-    true_rise = np.linalg.norm(0.5 * (world[0, JOINT_INDEX["shoulder_l"]]
-                                      + world[0, JOINT_INDEX["shoulder_r"]])
-                               - world[0, JOINT_INDEX["chest"]])
-    bent = world.copy()
-    bent[:, upper] = _rotate_about(world[:, upper], world[:, JOINT_INDEX["pelvis"]], axis, bend)
-    bent[:, folded] = _rotate_about(bent[:, folded], bent[:, JOINT_INDEX["chest"]], axis, bend)
-    xy = project(bent, camera)
-    spine_depth = relative_depths(world_to_camera(bent, camera))[:, JOINT_INDEX["pelvis"]]
-    assert np.abs(spine_depth[15:55]).min() > 0.5  # the hunch leans the spine out of the plane
+    bent = (np.arange(60) >= 15) & (np.arange(60) < 55)
+    lean, fold = (np.where(bent, np.radians(angle), 0.0) for angle in (50.0, fold_deg))
+    axis = np.array([1.0, 0.0, 0.0])  # the body's left (it faces the camera, along -y)
+    shoulders = 0.5 * (world[0, JOINT_INDEX["shoulder_l"]] + world[0, JOINT_INDEX["shoulder_r"]])
+    true_rise = np.linalg.norm(shoulders - world[0, JOINT_INDEX["chest"]])
+    true_ratio = np.linalg.norm(world[0, JOINT_INDEX["shoulder_l"]]
+                                - world[0, JOINT_INDEX["shoulder_r"]]) / true_rise
+    moved = world.copy()
+    moved[:, upper] = _rotate_about(world[:, upper], world[:, JOINT_INDEX["pelvis"]], axis, lean)
+    moved[:, folded] = _rotate_about(moved[:, folded], moved[:, JOINT_INDEX["chest"]], axis,
+                                     fold)
+    xy = project(moved, camera)
+    spine_depth = relative_depths(world_to_camera(moved, camera))[:, JOINT_INDEX["pelvis"]]
+    assert np.abs(spine_depth[bent]).min() > 0.5  # the bend leans the spine out of the plane
 
-    def rise_of(**kwargs):
+    def shape_of(**kwargs):
         clavicle, width = key_triangle_shape(xy, table, 0.95, **kwargs)
-        return np.sqrt(clavicle ** 2 - 0.25 * width ** 2)
+        rise = np.sqrt(clavicle ** 2 - 0.25 * width ** 2)
+        return rise, width / rise
 
-    assert rise_of() < 0.9 * true_rise
-    assert rise_of(spine_depth=spine_depth) == pytest.approx(true_rise, rel=0.02)
+    rise, ratio = shape_of()
+    if fold_deg > 0.0:
+        assert rise < 0.9 * true_rise
+    assert ratio > 1.33 * true_ratio
+    rise, ratio = shape_of(spine_depth=spine_depth)
+    assert rise == pytest.approx(true_rise, rel=0.02)
+    assert ratio == pytest.approx(true_ratio, rel=0.03)
 
 
 def test_leg_abduction_limit_rejects_a_leg_swung_out_to_the_side():

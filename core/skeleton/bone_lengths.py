@@ -35,9 +35,10 @@ FACING_SHARE = 0.6
 # a frame whose rise over spine is further than this share from the clip's median does not
 # measure the key triangle's width
 SHARE_TOLERANCE = 0.2
-# with the landmark model's 3D, the key triangle's rise over the spine is measured on this share
-# of the frames, those where the model has the spine nearest the image plane (a trunk bent
-# towards or away from the camera foreshortens its upper part, the rise, more than the spine)
+# with the landmark model's 3D, the key triangle's rise over the spine and its width over the
+# rise are measured on this share of the frames, those where the model has the spine nearest
+# the image plane (a trunk bent towards or away from the camera foreshortens its upper part, the
+# rise, more than the spine, and the whole rise against the width)
 SPINE_ACROSS_SHARE = 0.25
 # the legs' left/right agreement (SolveOptions.leg_agreement): a pair whose two sides' clip
 # lengths differ by a log ratio d keeps the weight exp(-(d / LEG_AGREEMENT_LOG)^2 / 2) on the
@@ -115,7 +116,14 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     the triangle. Frames whose own rise over spine is more than SHARE_TOLERANCE from the
     clip's median do not measure the width: that share is the same from any side, so such a
     frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt shrinks the
-    rise, widens the triangle and brings the whole body too near).
+    rise, widens the triangle and brings the whole body too near). spine_depth (F,) or None:
+    the landmark model's relative depth of the spine (core.skeleton.model_depth.relative_depths,
+    NaN where it has none): the share is then the median, and the width's quantile taken, over
+    the SPINE_ACROSS_SHARE of the frames where the model has the spine nearest the image plane
+    (the lowest |spine_depth|). A body bent towards the camera through most of a clip (the
+    upper trunk folding further than the spine, the rise foreshortened against the width)
+    would otherwise set both from the bend; the model's depths are loose, but their order over
+    the clip tells the bent frames from the upright ones.
     """
     if confidence is None:
         confidence = np.ones(xy.shape[:2])
@@ -133,11 +141,14 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
     frame_share = rise_px / np.maximum(spine_px, 1e-6)
     share_weight = spine_weight
+    across = None
     if spine_depth is not None:
         out_of_plane = np.abs(np.nan_to_num(spine_depth, nan=1.0))
         across = out_of_plane <= np.quantile(out_of_plane, SPINE_ACROSS_SHARE)
         if np.any(spine_weight[across] > 0):
             share_weight = np.where(across, spine_weight, 0.0)
+        else:
+            across = None
     share = weighted_quantile(frame_share, share_weight, 0.5)
     table_share = table_rise / table["spine"]
     rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
@@ -149,6 +160,8 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     consistent = np.abs(frame_share / share - 1.0) <= SHARE_TOLERANCE
     if consistent.any():
         key_weight = np.where(consistent, key_weight, 0.0)
+    if across is not None and np.any(key_weight[across] > 0):
+        key_weight = np.where(across, key_weight, 0.0)
     ratio = weighted_quantile(width_px / np.maximum(rise_px, 1e-6), key_weight, quantile)
     if (weighted_quantile(hips_px / np.maximum(spine_px, 1e-6), hips_weight, quantile)
             < FACING_SHARE * table_hips):
