@@ -17,10 +17,14 @@
 - ``bend-over``: a person bends over to scoop from the floor and stands up again, twice (the hips
   flex to 70 degrees, the spine 25 more, the knees give, the arms hang and reach); the trunk is
   near-horizontal at the bottom.
+- ``bow``, ``bow-side``: a bow, twice (the hips flex to 80 degrees with the legs near
+  straight, the spine 15 more, the arms hanging), facing the camera and seen from the side;
+  ``scoop-left``: the bend-over's motion turned away to the left. A trunk bent towards the
+  camera foreshortens the key triangle's rise; seen end-on it leaves no planar torso pose.
 - ``arms-raised``: a person raises both arms above the head and lowers them again, twice.
 - ``cartwheel``: cartwheels in a star, one turn a second, rolling sideways: the body turns
   right round in the image plane, upside down on every turn.
-  The last three are held-out-like motions the bench's renders lack; procedural motions
+  The bends, arms-raised and cartwheel are held-out-like motions the bench's renders lack; procedural motions
   (core.sample.motion's forward kinematics, constant bone lengths) rendered by
   ``core.sample.render.render_case``.
 
@@ -203,6 +207,22 @@ def bend_over_motion(n=FRAMES, *, height_m=1.75, heading_deg=25.0):
     return _standing(rot, n, height_m, heading_deg)
 
 
+def bow_motion(n=FRAMES, *, height_m=1.75, heading_deg=-10.0):
+    """A bow and standing up, twice in 6 s: (n, 16, 3) world metres; s(t) as bend_over_motion's.
+    The hips flex to 80 degrees and the spine 15 more, the knees give 8, the head stays up 10,
+    the arms hang about halfway."""
+    t = np.arange(n) / FPS
+    s = 0.5 - 0.5 * np.cos(2.0 * math.pi * t / 3.0)
+    hips, spine, knees = np.radians(80.0) * s, np.radians(15.0) * s, np.radians(8.0) * s
+    rot = {"pelvis": rot_x(hips), "spine": rot_x(spine), "head": rot_x(-np.radians(10.0) * s)}
+    for side in ("l", "r"):
+        rot[f"thigh_{side}"] = rot_x(-hips - 0.5 * knees)
+        rot[f"shin_{side}"] = rot_x(knees)
+        rot[f"upper_arm_{side}"] = rot_x(-0.6 * (hips + spine))
+        rot[f"forearm_{side}"] = rot_x(-np.radians(10.0) * s)
+    return _standing(rot, n, height_m, heading_deg)
+
+
 def arms_raised_motion(n=FRAMES, *, height_m=1.75, heading_deg=-15.0):
     """Both arms raised sideways above the head and lowered, twice in 6 s: (n, 16, 3) metres."""
     t = np.arange(n) / FPS
@@ -270,6 +290,9 @@ MADE = {"two-people": make_two_people, "passers-by": make_passers_by,
         "waver-passed": _crossing("waver-passed", 60),
         "two-crossings": _crossing("two-crossings", 70),
         "bend-over": _procedural(bend_over_motion, 13),
+        "bow": _procedural(bow_motion, 21),
+        "bow-side": _procedural(lambda: bow_motion(heading_deg=80.0), 22),
+        "scoop-left": _procedural(lambda: bend_over_motion(heading_deg=-40.0), 23),
         "arms-raised": _procedural(arms_raised_motion, 14),
         "cartwheel": _procedural(cartwheel_motion, 16)}
 

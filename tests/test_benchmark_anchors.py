@@ -203,7 +203,8 @@ def test_made_held_out_like_motions():
     from core.sample.metrics import bone_lengths_over_frames
     bend = made_cases.bend_over_motion()
     raised = made_cases.arms_raised_motion()
-    for xyz in (bend, raised):
+    bow = made_cases.bow_motion()
+    for xyz in (bend, raised, bow):
         lengths = bone_lengths_over_frames(xyz)
         np.testing.assert_allclose(lengths, lengths[:1].repeat(len(xyz), 0), atol=1e-9)
         ankles = xyz[:, [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]], 2]
@@ -212,6 +213,10 @@ def test_made_held_out_like_motions():
     trunk = bend[:, JOINT_INDEX["neck"]] - bend[:, JOINT_INDEX["pelvis"]]
     tilt = np.degrees(np.arctan2(np.hypot(trunk[:, 0], trunk[:, 1]), trunk[:, 2]))
     assert tilt[0] < 10.0 and tilt.max() > 55.0
+    # the bow: the trunk within 20 degrees of horizontal at the bottom, the knees near straight
+    trunk = bow[:, JOINT_INDEX["neck"]] - bow[:, JOINT_INDEX["pelvis"]]
+    tilt = np.degrees(np.arctan2(np.hypot(trunk[:, 0], trunk[:, 1]), trunk[:, 2]))
+    assert tilt[0] < 10.0 and tilt.max() > 70.0
     # arms raised: both wrists above the head's top at the peak, below the shoulders at the start
     for side in ("l", "r"):
         wrist = raised[:, JOINT_INDEX[f"wrist_{side}"], 2]
