@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from core.skeleton import depth_choice
+from core.skeleton import bone_lengths
 from core.skeleton.bone_lengths import key_triangle_shape, table_lengths
 from core.skeleton.key_triangle import KEY_INDEX, body_axes
 from core.skeleton.reconstruct import (FOREARM_TURN, _group_unary, forearm_turn_out, group_step_cost,
@@ -106,50 +107,68 @@ def _rotate_about(points, centre, axis, angle):
             + axis * (v @ axis)[..., None] * (1.0 - cos))
 
 
-@pytest.mark.parametrize("fold_deg", [40.0, 0.0])
-def test_key_triangle_is_measured_where_the_model_has_the_spine_across_the_view(fold_deg):
-    """A walker facing the camera bends towards it on 40 of 60 frames: the trunk above the
-    pelvis leans 50 degrees forwards, and the shoulders, neck and head fold ``fold_deg``
-    further about the chest. On those frames the image's rise is foreshortened: folded, its
-    share of the spine comes out more than 10 % short; either way the width over the rise
-    comes out more than a third too large. Measured on the quarter of the frames where the
-    model's 3D (here the true body's) has the spine nearest the image plane, the rise comes
-    back within 2 % and the width over the rise within 3 %."""
+def _bent_walker(lean_deg, fold_deg):
+    """A walker facing the camera 6 m away that bends towards it on frames 15-54 of 60: the trunk
+    above the pelvis leans ``lean_deg`` forwards, and the shoulders, neck and head fold
+    ``fold_deg`` further about the chest. Returns (image joints (60, 16, 2) px, the model's
+    relative depth of the spine taken from the true body (60,), the upright rise m, the
+    upright width over rise, the table's lengths, the bent frames (60,) bool)."""
     height = 1.75
     world = walk_motion(60, fps=30.0, height_m=height, speed_mps=0.3, heading_deg=0.0, seed=3)
     camera = look_at_camera((0.0, -6.0, 1.3), (0.0, 0.0, 0.9), focal_px=900.0,
                             image_size=(960, 540))
-    table = table_lengths(height)
     upper = [JOINT_INDEX[j] for j in ("chest", "neck", "head_top", "shoulder_l", "shoulder_r",
                                        "elbow_l", "elbow_r", "wrist_l", "wrist_r")]
-    folded = upper[1:]
     bent = (np.arange(60) >= 15) & (np.arange(60) < 55)
-    lean, fold = (np.where(bent, np.radians(angle), 0.0) for angle in (50.0, fold_deg))
+    lean, fold = (np.where(bent, np.radians(angle), 0.0) for angle in (lean_deg, fold_deg))
     axis = np.array([1.0, 0.0, 0.0])  # the body's left (it faces the camera, along -y)
     shoulders = 0.5 * (world[0, JOINT_INDEX["shoulder_l"]] + world[0, JOINT_INDEX["shoulder_r"]])
-    true_rise = np.linalg.norm(shoulders - world[0, JOINT_INDEX["chest"]])
-    true_ratio = np.linalg.norm(world[0, JOINT_INDEX["shoulder_l"]]
-                                - world[0, JOINT_INDEX["shoulder_r"]]) / true_rise
+    rise = np.linalg.norm(shoulders - world[0, JOINT_INDEX["chest"]])
+    ratio = np.linalg.norm(world[0, JOINT_INDEX["shoulder_l"]]
+                           - world[0, JOINT_INDEX["shoulder_r"]]) / rise
     moved = world.copy()
     moved[:, upper] = _rotate_about(world[:, upper], world[:, JOINT_INDEX["pelvis"]], axis, lean)
-    moved[:, folded] = _rotate_about(moved[:, folded], moved[:, JOINT_INDEX["chest"]], axis,
-                                     fold)
-    xy = project(moved, camera)
+    moved[:, upper[1:]] = _rotate_about(moved[:, upper[1:]], moved[:, JOINT_INDEX["chest"]],
+                                        axis, fold)
     spine_depth = relative_depths(world_to_camera(moved, camera))[:, JOINT_INDEX["pelvis"]]
-    assert np.abs(spine_depth[bent]).min() > 0.5  # the bend leans the spine out of the plane
+    return project(moved, camera), spine_depth, rise, ratio, table_lengths(height), bent
 
-    def shape_of(**kwargs):
-        clavicle, width = key_triangle_shape(xy, table, 0.95, **kwargs)
-        rise = np.sqrt(clavicle ** 2 - 0.25 * width ** 2)
-        return rise, width / rise
 
-    rise, ratio = shape_of()
-    if fold_deg > 0.0:
-        assert rise < 0.9 * true_rise
-    assert ratio > 1.33 * true_ratio
-    rise, ratio = shape_of(spine_depth=spine_depth)
+def _shape_of(xy, table, **kwargs):
+    clavicle, width = key_triangle_shape(xy, table, 0.95, **kwargs)
+    rise = np.sqrt(clavicle ** 2 - 0.25 * width ** 2)
+    return rise, width / rise
+
+
+def test_key_triangle_is_measured_where_the_model_has_the_spine_across_the_view():
+    """Hunched (_bent_walker: a lean of 25 degrees, the shoulders folding 35 more), the image's
+    rise over the spine and width over rise on the bent frames are a hunch's, the trunk still
+    seen broadside enough to measure: from every frame the rise comes out more than 10 % short
+    and width over rise a third too large. On the quarter of the frames where the model's
+    3D (here the true body's) has the spine nearest the image plane they come back within 2 and
+    3 %."""
+    xy, spine_depth, true_rise, true_ratio, table, bent = _bent_walker(25.0, 35.0)
+    assert np.abs(spine_depth[bent]).min() > 0.5  # the hunch leans the spine out of the plane
+    rise, ratio = _shape_of(xy, table)
+    assert rise < 0.9 * true_rise and ratio > 1.33 * true_ratio
+    rise, ratio = _shape_of(xy, table, spine_depth=spine_depth)
     assert rise == pytest.approx(true_rise, rel=0.02)
     assert ratio == pytest.approx(true_ratio, rel=0.03)
+
+
+def test_a_trunk_seen_end_on_does_not_measure_the_key_triangle(monkeypatch):
+    """Bowed towards the camera (_bent_walker: the trunk leans 75 degrees, rigid), the bent
+    frames' image trunk is under BROADSIDE_SHARE of its upright length and their rise is
+    foreshortened against the width: measured on every frame, width over rise comes out more
+    than twice the body's; on the frames that see the trunk broadside, with or without the
+    model's 3D, within 3 %."""
+    xy, spine_depth, true_rise, true_ratio, table, bent = _bent_walker(75.0, 0.0)
+    for kwargs in ({}, {"spine_depth": spine_depth}):
+        rise, ratio = _shape_of(xy, table, **kwargs)
+        assert rise == pytest.approx(true_rise, rel=0.02)
+        assert ratio == pytest.approx(true_ratio, rel=0.03)
+    monkeypatch.setattr(bone_lengths, "BROADSIDE_SHARE", 0.0)
+    assert _shape_of(xy, table)[1] > 2.0 * true_ratio
 
 
 def test_leg_abduction_limit_rejects_a_leg_swung_out_to_the_side():

@@ -40,6 +40,10 @@ SHARE_TOLERANCE = 0.2
 # the image plane (a trunk bent towards or away from the camera foreshortens its upper part, the
 # rise, more than the spine, and the whole rise against the width)
 SPINE_ACROSS_SHARE = 0.25
+# a frame whose image trunk (pelvis to the shoulders' midpoint) over its longer leg is under
+# this share of the clip's largest (its 0.95 quantile) sees the trunk end-on, bent towards or
+# away from the camera by over 45 degrees, and does not measure the key triangle's shape
+BROADSIDE_SHARE = 0.7
 # the legs' left/right agreement (SolveOptions.leg_agreement): a pair whose two sides' clip
 # lengths differ by a log ratio d keeps the weight exp(-(d / LEG_AGREEMENT_LOG)^2 / 2) on the
 # clip's length, the rest on the trunk's proportion
@@ -116,13 +120,16 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     the triangle. Frames whose own rise over spine is more than SHARE_TOLERANCE from the
     clip's median do not measure the width: that share is the same from any side, so such a
     frame's chest, pelvis or shoulders are off (a chest track sliding up the shirt shrinks the
-    rise, widens the triangle and brings the whole body too near). spine_depth (F,) or None:
-    the landmark model's relative depth of the spine (core.skeleton.model_depth.relative_depths,
-    NaN where it has none): the share is then the median, and the width's quantile taken, over
-    the SPINE_ACROSS_SHARE of the frames where the model has the spine nearest the image plane
-    (the lowest |spine_depth|). A body bent towards the camera through most of a clip (the
-    upper trunk folding further than the spine, the rise foreshortened against the width)
-    would otherwise set both from the bend; the model's depths are loose, but their order over
+    rise, widens the triangle and brings the whole body too near). Only frames that see the
+    trunk broadside measure the share and the width: its image length (pelvis to the
+    shoulders' midpoint) over the longer leg's at least BROADSIDE_SHARE of the clip's largest
+    (a trunk seen end-on foreshortens the rise against the width, and
+    a bow towards the camera set width over rise four times the body's). spine_depth (F,) or
+    None: the landmark model's relative depth of the spine (core.skeleton.model_depth.
+    relative_depths, NaN where it has none): of those frames, the SPINE_ACROSS_SHARE where the
+    model has the spine nearest the image plane (the lowest |spine_depth|). A body hunched
+    towards the camera through most of a clip (the upper trunk folding further than the spine)
+    would otherwise set both from the hunch; the model's depths are loose, but their order over
     the clip tells the bent frames from the upright ones.
     """
     if confidence is None:
@@ -140,15 +147,26 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     table_half = 0.5 * table["shoulder_width"]
     table_rise = np.sqrt(table_clavicle ** 2 - table_half ** 2)
     frame_share = rise_px / np.maximum(spine_px, 1e-6)
-    share_weight = spine_weight
-    across = None
+    # the frames that measure the shape: the trunk seen broadside (pelvis to the shoulders'
+    # midpoint, no chest track in it, over the longer leg's hip-knee-ankle, so that walking
+    # towards the camera does not change it: at least BROADSIDE_SHARE of its largest), and with
+    # the model's 3D the SPINE_ACROSS_SHARE of those where the model has the spine nearest the
+    # image plane
+    trunk_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - xy[:, JOINT_INDEX["pelvis"]],
+                              axis=1)
+    leg_px = np.max([np.linalg.norm(xy[:, JOINT_INDEX[f"hip_{s}"]] - xy[:, JOINT_INDEX[f"knee_{s}"]],
+                                    axis=1)
+                     + np.linalg.norm(xy[:, JOINT_INDEX[f"knee_{s}"]]
+                                      - xy[:, JOINT_INDEX[f"ankle_{s}"]], axis=1)
+                     for s in ("l", "r")], axis=0)
+    trunk_share = trunk_px / np.maximum(leg_px, 1e-6)
+    measure = trunk_share >= BROADSIDE_SHARE * np.quantile(trunk_share, 0.95)
     if spine_depth is not None:
-        out_of_plane = np.abs(np.nan_to_num(spine_depth, nan=1.0))
-        across = out_of_plane <= np.quantile(out_of_plane, SPINE_ACROSS_SHARE)
-        if np.any(spine_weight[across] > 0):
-            share_weight = np.where(across, spine_weight, 0.0)
-        else:
-            across = None
+        out_of_plane = np.where(measure, np.abs(np.nan_to_num(spine_depth, nan=1.0)), np.inf)
+        measure &= out_of_plane <= np.quantile(out_of_plane[measure], SPINE_ACROSS_SHARE)
+    if not np.any(spine_weight[measure] > 0):
+        measure = np.ones(len(xy), dtype=bool)
+    share_weight = np.where(measure, spine_weight, 0.0)
     share = weighted_quantile(frame_share, share_weight, 0.5)
     table_share = table_rise / table["spine"]
     rise = float(np.clip(share, 0.5 * table_share, 2.0 * table_share)) * table["spine"]
@@ -160,8 +178,8 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     consistent = np.abs(frame_share / share - 1.0) <= SHARE_TOLERANCE
     if consistent.any():
         key_weight = np.where(consistent, key_weight, 0.0)
-    if across is not None and np.any(key_weight[across] > 0):
-        key_weight = np.where(across, key_weight, 0.0)
+    if np.any(key_weight[measure] > 0):
+        key_weight = np.where(measure, key_weight, 0.0)
     ratio = weighted_quantile(width_px / np.maximum(rise_px, 1e-6), key_weight, quantile)
     if (weighted_quantile(hips_px / np.maximum(spine_px, 1e-6), hips_weight, quantile)
             < FACING_SHARE * table_hips):
