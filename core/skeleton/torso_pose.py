@@ -85,6 +85,31 @@ def _skew(v):
     return out
 
 
+def _solve_spd(matrices, vectors):
+    """x with A x = b for symmetric positive definite A (N, K, K) and b (N, K): (N, K).
+
+    Cholesky, A = L L^T, then the two triangular solves, written in numpy over the batch:
+    LAPACK's batched solve through OpenBLAS changes its last bits with BLAS's thread count,
+    and the batch's workers (one BLAS thread each) must give the serial run's bytes."""
+    n, k = vectors.shape
+    lower = np.zeros_like(matrices)
+    for j in range(k):
+        # L_jj = sqrt(A_jj - sum_m L_jm^2); L_ij = (A_ij - sum_m L_im L_jm) / L_jj, i > j
+        pivot = np.sqrt(np.maximum(matrices[:, j, j] - (lower[:, j, :j] ** 2).sum(axis=1),
+                                   1e-300))
+        lower[:, j, j] = pivot
+        below = matrices[:, j + 1:, j] - (lower[:, j + 1:, :j] * lower[:, None, j, :j]).sum(axis=2)
+        lower[:, j + 1:, j] = below / pivot[:, None]
+    # L y = b, then L^T x = y
+    y = np.zeros((n, k))
+    for i in range(k):
+        y[:, i] = (vectors[:, i] - (lower[:, i, :i] * y[:, :i]).sum(axis=1)) / lower[:, i, i]
+    x = np.zeros((n, k))
+    for i in reversed(range(k)):
+        x[:, i] = (y[:, i] - (lower[:, i + 1:, i] * x[:, i + 1:]).sum(axis=1)) / lower[:, i, i]
+    return x
+
+
 def _residuals(rotations, translations, model, xy, focal_px, principal_point):
     """Camera points (N, P, 3) and reprojection residuals (N, P, 2) px of N poses."""
     points = np.einsum("nij,pj->npi", rotations, model) + translations[:, None, :]
@@ -121,14 +146,17 @@ def fit_torso_poses(xy, confidence, scale, model, focal_px, principal_point, rot
         projection[..., :, 2] = -focal_px * points[..., :2] / depth[..., None] ** 2
         # d(camera point)/d(turn w, shift t): R exp([w]) X -> -[R X]_x w, and the identity
         offsets = points - translations[:, None, :]
-        jacobian = np.concatenate([projection @ -_skew(offsets),
+        # einsum, not matmul: BLAS's kernels change with its thread count, and so did the
+        # poses' last bits (the batch's workers run BLAS on one thread)
+        jacobian = np.concatenate([np.einsum("npij,npjk->npik", projection, -_skew(offsets)),
                                    projection], axis=-1)  # (N, P, 2, 6)
         normal = np.einsum("np,npki,npkj->nij", weight, jacobian, jacobian)
         gradient = np.einsum("np,npki,npk->ni", weight, jacobian, residual)
         diagonal = np.einsum("nii->ni", normal) + 1e-9
-        step = -np.linalg.solve(normal + damping[:, None, None] * np.eye(6) * diagonal[:, None],
-                                gradient[..., None])[..., 0]
-        trial_rotations = Rotation.from_rotvec(step[:, :3]).as_matrix() @ rotations
+        step = -_solve_spd(normal + damping[:, None, None] * np.eye(6) * diagonal[:, None],
+                           gradient)
+        trial_rotations = np.einsum("nij,njk->nik", Rotation.from_rotvec(step[:, :3]).as_matrix(),
+                                    rotations)
         trial_translations = translations + step[:, 3:]
         trial_points, trial_residual = _residuals(trial_rotations, trial_translations, model, xy,
                                                   focal_px, principal_point)
