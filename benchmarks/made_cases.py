@@ -189,38 +189,39 @@ def _standing(rot, n, height_m, heading_deg):
     return _stand_on_floor(forward_kinematics(rot, root, heading, height_m=height_m), height_m)
 
 
-def bend_over_motion(n=FRAMES, *, height_m=1.75, heading_deg=25.0):
-    """Bending over to scoop and standing up, twice in 6 s: (n, 16, 3) world metres.
+def _bend_motion(n, height_m, heading_deg, *, hips_deg, spine_deg, knees_deg, head_deg,
+                 arm_hang, arm_reach_deg, forearm_deg):
+    """Bending over and standing up, twice in 6 s: (n, 16, 3) world metres.
 
-    s(t) = (1 - cos(2 pi t / T)) / 2, T = 3 s: the share of the full bend at time t."""
+    s(t) = (1 - cos(2 pi t / T)) / 2, T = 3 s: the share of the full bend at time t. At the
+    bottom the hips flex ``hips_deg`` and the spine ``spine_deg`` more, the knees give
+    ``knees_deg`` (the thighs turned back against the hips' flexion stay near vertical), the
+    head lifts ``head_deg``; the upper arms hang ``arm_hang`` of the way against the trunk's
+    bend and reach ``arm_reach_deg`` forwards, the elbows bend ``forearm_deg``."""
     t = np.arange(n) / FPS
     s = 0.5 - 0.5 * np.cos(2.0 * math.pi * t / 3.0)
-    hips, spine, knees = np.radians(70.0) * s, np.radians(25.0) * s, np.radians(30.0) * s
-    rot = {"pelvis": rot_x(hips), "spine": rot_x(spine), "head": rot_x(-np.radians(25.0) * s)}
+    hips, spine, knees = (np.radians(v) * s for v in (hips_deg, spine_deg, knees_deg))
+    rot = {"pelvis": rot_x(hips), "spine": rot_x(spine), "head": rot_x(-np.radians(head_deg) * s)}
     for side in ("l", "r"):
-        # the thighs turned back against the hips' flexion stay near vertical; the knees give
         rot[f"thigh_{side}"] = rot_x(-hips - 0.5 * knees)
         rot[f"shin_{side}"] = rot_x(knees)
-        # the arms hang (against the trunk's bend) and reach forwards at the bottom
-        rot[f"upper_arm_{side}"] = rot_x(-(hips + spine) - np.radians(15.0) * s)
-        rot[f"forearm_{side}"] = rot_x(-np.radians(20.0) * s)
+        rot[f"upper_arm_{side}"] = rot_x(-arm_hang * (hips + spine) - np.radians(arm_reach_deg) * s)
+        rot[f"forearm_{side}"] = rot_x(-np.radians(forearm_deg) * s)
     return _standing(rot, n, height_m, heading_deg)
+
+
+def bend_over_motion(n=FRAMES, *, height_m=1.75, heading_deg=25.0):
+    """Bending over to scoop and standing up, twice in 6 s (_bend_motion): the hips to 70
+    degrees, the spine 25 more, the knees 30, the arms hanging and reaching forwards."""
+    return _bend_motion(n, height_m, heading_deg, hips_deg=70.0, spine_deg=25.0, knees_deg=30.0,
+                        head_deg=25.0, arm_hang=1.0, arm_reach_deg=15.0, forearm_deg=20.0)
 
 
 def bow_motion(n=FRAMES, *, height_m=1.75, heading_deg=-10.0):
-    """A bow and standing up, twice in 6 s: (n, 16, 3) world metres; s(t) as bend_over_motion's.
-    The hips flex to 80 degrees and the spine 15 more, the knees give 8, the head stays up 10,
-    the arms hang about halfway."""
-    t = np.arange(n) / FPS
-    s = 0.5 - 0.5 * np.cos(2.0 * math.pi * t / 3.0)
-    hips, spine, knees = np.radians(80.0) * s, np.radians(15.0) * s, np.radians(8.0) * s
-    rot = {"pelvis": rot_x(hips), "spine": rot_x(spine), "head": rot_x(-np.radians(10.0) * s)}
-    for side in ("l", "r"):
-        rot[f"thigh_{side}"] = rot_x(-hips - 0.5 * knees)
-        rot[f"shin_{side}"] = rot_x(knees)
-        rot[f"upper_arm_{side}"] = rot_x(-0.6 * (hips + spine))
-        rot[f"forearm_{side}"] = rot_x(-np.radians(10.0) * s)
-    return _standing(rot, n, height_m, heading_deg)
+    """A bow and standing up, twice in 6 s (_bend_motion): the hips to 80 degrees on near-straight
+    legs (the knees give 8), the spine 15 more, the head up 10, the arms hanging about halfway."""
+    return _bend_motion(n, height_m, heading_deg, hips_deg=80.0, spine_deg=15.0, knees_deg=8.0,
+                        head_deg=10.0, arm_hang=0.6, arm_reach_deg=0.0, forearm_deg=10.0)
 
 
 def arms_raised_motion(n=FRAMES, *, height_m=1.75, heading_deg=-15.0):
