@@ -24,8 +24,8 @@
 - ``arms-raised``: a person raises both arms above the head and lowers them again, twice.
 - ``cartwheel``: cartwheels in a star, one turn a second, rolling sideways: the body turns
   right round in the image plane, upside down on every turn.
-  The bends, arms-raised and cartwheel are held-out-like motions the bench's renders lack; procedural motions
-  (core.sample.motion's forward kinematics, constant bone lengths) rendered by
+  The bends, arms-raised and cartwheel are held-out-like motions the bench's renders lack;
+  procedural motions (core.sample.motion's forward kinematics, constant bone lengths) rendered by
   ``core.sample.render.render_case``.
 
 Cases are written into ``folder`` (the benchmark's work folder), never into the repository.
