@@ -216,16 +216,16 @@ def main(argv=None):
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "benchmark-3d.md"))
     args = parser.parse_args(argv)
     only = {n for n in args.only.split(",") if n}
-    folders = find_cases(args.clips)
+    made_folders = []
     if args.made:
         from benchmarks.made_cases import make_all
-        folders += make_all(args.made, log=print)
+        made_folders = make_all(args.made, log=print)
+    folders = find_cases(args.clips) + made_folders
     cases = [case for case in map(load_case, folders)
              if case.true_xyz is not None and (not only or case.name in only)]
     rows = []
     # every case from true 2D first, then from our tracks; the page is rewritten after each
-    made = {os.path.basename(os.path.normpath(f)) for f in folders} - {
-        os.path.basename(os.path.normpath(f)) for f in find_cases(args.clips)}
+    made = {os.path.basename(os.path.normpath(f)) for f in made_folders}
     for source in ("gt-2d",) + (() if args.skip_tracked else ("tracked",)):
         for case in cases:
             rows += [{**row, "made": case.name in made}
