@@ -197,8 +197,9 @@ def render(rows):
         if source == "gt-2d":
             anchors = [r["pa_mpjpe_mm"] for r in rows if r["variant"] == "blazepose_alone"
                        and not r.get("made")]
-            lines.append(f"| BlazePose's world landmarks alone (12 limb joints, bench renders) "
-                         f"| - | {statistics.fmean(anchors):.1f} | - | - | - |")
+            if anchors:
+                lines.append(f"| BlazePose's world landmarks alone (12 limb joints, bench "
+                             f"renders) | - | {statistics.fmean(anchors):.1f} | - | - | - |")
         lines.append("")
     return lines
 
