@@ -24,9 +24,12 @@
 - ``arms-raised``: a person raises both arms above the head and lowers them again, twice.
 - ``cartwheel``: cartwheels in a star, one turn a second, rolling sideways: the body turns
   right round in the image plane, upside down on every turn.
-  The bends, arms-raised and cartwheel are held-out-like motions the bench's renders lack;
-  procedural motions (core.sample.motion's forward kinematics, constant bone lengths) rendered by
-  ``core.sample.render.render_case``.
+- ``crawl``, ``crawl-side``: crawling on hands and knees towards the camera (the trunk seen
+  end-on, the legs behind it) and seen from the side (the trunk level across the image).
+  The actor never stands: the head top is under half the stature above the floor.
+  The bends, arms-raised, cartwheel and the crawls are held-out-like motions the bench's renders
+  lack; procedural motions (core.sample.motion's forward kinematics, constant bone lengths)
+  rendered by ``core.sample.render.render_case``.
 
 Cases are written into ``folder`` (the benchmark's work folder), never into the repository.
 """
@@ -278,9 +281,63 @@ def cartwheel_motion(n=FRAMES, *, height_m=1.70, period_s=1.0, heading_deg=-20.0
     return xyz
 
 
+# a crawl's cycle (s): each diagonal pair (a hand with the other side's knee) steps once in it
+CRAWL_PERIOD_S = 1.4
+
+
+def crawl_motion(n=FRAMES, *, height_m=1.75, heading_deg=70.0, speed_mps=0.3):
+    """Crawling on hands and knees: the trunk near level (the shoulders above the hips by as much
+    as the arms are longer than the thighs), the thighs and the arms near vertical, the shins on
+    the floor behind, the head raised to look ahead; the diagonal pairs (left arm with right leg)
+    swing forwards and back in turn, once each per CRAWL_PERIOD_S, while the body travels
+    forwards at ``speed_mps``: (n, 16, 3) world metres.
+
+    phi(t) = 2 pi t / CRAWL_PERIOD_S; a limb swings +-18 degrees about its support angle,
+    sin(phi) for the left arm and the right leg, -sin(phi) for the others; each frame is lifted
+    so that its lowest knee or wrist rests on the floor."""
+    t = np.arange(n) / FPS
+    phi = 2.0 * math.pi * t / CRAWL_PERIOD_S
+    swing = np.radians(18.0)
+    trunk = np.radians(74.0)
+    spine = np.radians(4.0)
+    rot = {"pelvis": rot_x(np.full(n, trunk)), "spine": rot_x(np.full(n, spine)),
+           "head": rot_x(np.full(n, -np.radians(45.0)))}
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        arm, leg = sign * np.sin(phi), -sign * np.sin(phi)
+        rot[f"upper_arm_{side}"] = rot_x(-(trunk + spine) - swing * arm)
+        rot[f"forearm_{side}"] = rot_x(np.radians(8.0) * (1.0 + arm) * 0.5)
+        rot[f"thigh_{side}"] = rot_x(-trunk + np.radians(4.0) - swing * leg)
+        rot[f"shin_{side}"] = rot_x(np.full(n, np.radians(92.0)) + swing * leg)
+    heading = math.radians(heading_deg)
+    forward = np.array([math.sin(heading), -math.cos(heading), 0.0])
+    root = (speed_mps * t - 0.5 * speed_mps * t[-1])[:, None] * forward
+    xyz = forward_kinematics(rot, root, np.full(n, heading), height_m=height_m)
+    rests = [JOINT_INDEX[j] for j in ("wrist_l", "wrist_r", "knee_l", "knee_r")]
+    xyz[:, :, 2] += 0.03 * height_m - xyz[:, rests, 2].min(axis=1)[:, None]
+    return xyz
+
+
 def _procedural(motion, seed):
     def make(out_dir):
         render.render_case(out_dir, motion=motion(), image_size=SIZE, seed=seed, fps=FPS)
+        return out_dir
+    return make
+
+
+def _side_view(motion, seed, *, distance_m=3.4, eye_height_m=1.2):
+    """A case of ``motion`` seen from the subject's left side: the camera level-ish, looking at
+    the pelvis's mean place from ``distance_m`` along the first frame's hip line."""
+    def make(out_dir):
+        xyz = motion()
+        w, h = SIZE
+        pelvis = xyz[:, JOINT_INDEX["pelvis"]].mean(axis=0)
+        left = xyz[0, JOINT_INDEX["hip_l"]] - xyz[0, JOINT_INDEX["hip_r"]]
+        left = np.array([left[0], left[1], 0.0]) / np.hypot(left[0], left[1])
+        eye = pelvis + distance_m * left
+        eye[2] = eye_height_m
+        camera = look_at_camera(eye, (pelvis[0], pelvis[1], 0.5 * pelvis[2]),
+                                focal_px=35.0 / 36.0 * w, image_size=SIZE)
+        render.render_case(out_dir, motion=xyz, camera=camera, seed=seed, fps=FPS)
         return out_dir
     return make
 
@@ -295,7 +352,9 @@ MADE = {"two-people": make_two_people, "passers-by": make_passers_by,
         "bow-side": _procedural(lambda: bow_motion(heading_deg=80.0), 22),
         "scoop-left": _procedural(lambda: bend_over_motion(heading_deg=-40.0), 23),
         "arms-raised": _procedural(arms_raised_motion, 14),
-        "cartwheel": _procedural(cartwheel_motion, 16)}
+        "cartwheel": _procedural(cartwheel_motion, 16),
+        "crawl": _procedural(crawl_motion, 17),
+        "crawl-side": _side_view(crawl_motion, 18)}
 
 
 def make_all(folder, *, log=None):

@@ -433,7 +433,8 @@ def _case_sources(cases, context):
                       "one the smallest and passed in front of; passers-by: one of the marked "
                       "one's size passes in front; pass-in-front, near-crossing, waver-passed, "
                       "two-crossings: more crossings; bend-over, bow, bow-side, scoop-left, "
-                      "arms-raised and cartwheel: motions the bench's renders lack)")
+                      "arms-raised, cartwheel, crawl and crawl-side: motions the bench's renders "
+                      "lack)")
     if extra:
         lines[-1] += f"; {len(extra)} from --extra folders: {', '.join(extra)}"
     lines[-1] += "."

@@ -233,6 +233,29 @@ def test_made_held_out_like_motions():
     trunk = wheel[:, JOINT_INDEX["neck"]] - wheel[:, JOINT_INDEX["pelvis"]]
     assert trunk[0, 2] > 0.0 and trunk[15, 2] < -0.9 * np.linalg.norm(trunk[15])
     assert np.ptp(wheel[:, JOINT_INDEX["pelvis"], 0]) > 2.0
+    # the crawl: rigid bones, a knee or a hand on the floor on every frame, the trunk within 20
+    # degrees of level and the head top under half the stature, the diagonal pairs swinging in
+    # turn, the body travelling forwards
+    crawl = made_cases.crawl_motion()
+    lengths = bone_lengths_over_frames(crawl)
+    np.testing.assert_allclose(lengths, lengths[:1].repeat(len(crawl), 0), atol=1e-9)
+    rests = [JOINT_INDEX[n] for n in ("wrist_l", "wrist_r", "knee_l", "knee_r")]
+    lowest = crawl[:, rests, 2].min(axis=1)
+    assert lowest.min() > 0.0 and np.ptp(lowest) < 1e-9
+    trunk = crawl[:, JOINT_INDEX["neck"]] - crawl[:, JOINT_INDEX["pelvis"]]
+    tilt = np.degrees(np.arctan2(trunk[:, 2], np.hypot(trunk[:, 0], trunk[:, 1])))
+    assert np.abs(tilt).max() < 20.0
+    assert crawl[:, JOINT_INDEX["head_top"], 2].max() < 0.5 * 1.75
+    # the left hand leads when the right knee does: their swings along the travel agree
+    forward = np.diff(crawl[[0, -1], JOINT_INDEX["pelvis"], :2], axis=0)[0]
+    forward /= np.linalg.norm(forward)
+    def swing(joint, anchor):
+        d = crawl[:, JOINT_INDEX[joint], :2] - crawl[:, JOINT_INDEX[anchor], :2]
+        return d @ forward
+    hand_l, knee_r = swing("wrist_l", "shoulder_l"), swing("knee_r", "hip_r")
+    hand_r = swing("wrist_r", "shoulder_r")
+    assert np.corrcoef(hand_l, knee_r)[0, 1] > 0.9 and np.corrcoef(hand_l, hand_r)[0, 1] < -0.9
+    assert np.linalg.norm(np.diff(crawl[[0, -1], JOINT_INDEX["pelvis"], :2], axis=0)) > 0.5
 
 
 def test_a_failed_method_scores_lost(tmp_path):
