@@ -31,7 +31,9 @@ from core.io.formats import read_tracks, write_skeleton  # noqa: E402
 from core.sample.metrics import score_3d  # noqa: E402
 from core.skeleton.reconstruct import SolveOptions  # noqa: E402
 from core.skeleton.solve import solve  # noqa: E402
-from core.body import JOINTS  # noqa: E402
+from core.body import BONES, JOINTS  # noqa: E402
+from core.skeleton.bone_lengths import (STATURE_BONES, STATURE_PAIRS,  # noqa: E402
+                                        STATURE_REST_FRACTION)
 
 PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False,
              leg_jitter_cap=False, planted_feet=False, torso_repair=False, torso_pose=False,
@@ -65,6 +67,9 @@ ANKLE_HEIGHT_SHARE = 0.039
 # the share of frames on which the actor stands no taller than actor_stature_m's height (a high
 # quantile, not the maximum: one frame's head-top or ankle error does not set it)
 STANDING_QUANTILE = 0.95
+# an actor whose head top never rises to this share of the height their bones stand for never
+# stood up in the clip (a crawl: 0.42); the bench's mocap skeletons stand at 0.93-1.01 of it
+NEVER_STOOD_SHARE = 0.85
 
 
 def actor_stature_m(case_dir):
@@ -73,7 +78,11 @@ def actor_stature_m(case_dir):
     over frames), divided by 1 - ANKLE_HEIGHT_SHARE (the ankle joint sits that share of the
     height above the floor); None without world joints. The median over frames understated it
     wherever the actor bends or crouches through most of a clip (bench call: 1.43 m, standing
-    1.56 m), and the solve then shrank every bone."""
+    1.56 m), and the solve then shrank every bone.
+
+    An actor who never stands up in the clip (a crawl) shows no standing height: where the
+    head top never rises to NEVER_STOOD_SHARE of the height the actor's own bones stand for
+    (``chain_stature_m``), that height is taken instead."""
     with open(os.path.join(case_dir, "gt.json"), encoding="utf-8") as f:
         joints = json.load(f)["joints"]
     if not all("xyz_world" in joints[name] for name in ("head_top", "ankle_l", "ankle_r")):
@@ -81,7 +90,29 @@ def actor_stature_m(case_dir):
     head, left, right = (np.asarray(joints[name]["xyz_world"], dtype=np.float64)[:, 2]
                          for name in ("head_top", "ankle_l", "ankle_r"))
     rise = head - np.minimum(left, right)
-    return float(np.quantile(rise, STANDING_QUANTILE) / (1.0 - ANKLE_HEIGHT_SHARE))
+    standing = float(np.quantile(rise, STANDING_QUANTILE) / (1.0 - ANKLE_HEIGHT_SHARE))
+    chain = chain_stature_m(joints)
+    if chain is not None and standing < NEVER_STOOD_SHARE * chain:
+        return chain
+    return standing
+
+
+def chain_stature_m(joints):
+    """The standing height (m) the actor's bones stand for in the solve's own measure
+    (``core.skeleton.bone_lengths.stature_of``): the head, neck and spine, the mean thigh and
+    shin, each its median 3D length over the frames, plus the rest of the height, a share
+    STATURE_REST_FRACTION of it: H = sum / (1 - STATURE_REST_FRACTION). joints: gt.json's
+    "joints"; None where a bone's world joints are missing."""
+    ends = {name: (head, tail) for name, head, tail in BONES}
+    names = list(STATURE_BONES) + [b for pair in STATURE_PAIRS for b in pair]
+    if not all("xyz_world" in joints.get(j, {}) for b in names for j in ends[b]):
+        return None
+    length = {b: float(np.median(np.linalg.norm(
+        np.asarray(joints[ends[b][1]]["xyz_world"], np.float64)
+        - np.asarray(joints[ends[b][0]]["xyz_world"], np.float64), axis=1))) for b in names}
+    total = sum(length[b] for b in STATURE_BONES)
+    total += sum(0.5 * (length[a] + length[b]) for a, b in STATURE_PAIRS)
+    return total / (1.0 - STATURE_REST_FRACTION)
 
 
 def _truth(case_dir):

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from benchmarks.reconstruction import actor_stature_m
@@ -23,3 +24,21 @@ def test_actor_stature_is_the_head_top_over_the_lower_ankle_standing_tallest(tmp
     (tmp_path / "gt.json").write_text(json.dumps({"joints": {"head_top": {"xy": []}}}),
                                       encoding="utf-8")
     assert actor_stature_m(str(tmp_path)) is None
+
+
+def test_an_actor_who_never_stands_gets_the_height_of_their_bones(tmp_path):
+    """core.body's rest pose at 1.8 m: standing, the head top's rise gives 1.8 m. The same pose
+    laid level (turned a right angle about X, lifted so its lowest joint is 0.1 m above the
+    floor), the head top is under half a metre up; the bones still stand for 1.8 m, and that is
+    taken."""
+    from core.body import JOINTS, REST_POSE_UNIT
+
+    height = 1.8
+    rest = {j: height * np.asarray(REST_POSE_UNIT[j], np.float64) for j in JOINTS}
+    level = {j: np.array([p[0], -p[2], p[1]]) for j, p in rest.items()}   # Z -> -Y, Y -> Z
+    low = min(p[2] for p in level.values())
+    for pose in (rest, {j: p + [0.0, 0.0, 0.1 - low] for j, p in level.items()}):
+        joints = {j: {"xyz_world": [p.tolist()] * 3} for j, p in pose.items()}
+        (tmp_path / "gt.json").write_text(json.dumps({"joints": joints}), encoding="utf-8")
+        assert actor_stature_m(str(tmp_path)) == pytest.approx(height, rel=1e-6)
+    assert max(p[2] for p in pose.values()) < 0.5
