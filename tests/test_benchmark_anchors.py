@@ -199,16 +199,22 @@ def test_page_judges_issue_12_targets_on_fake_rows():
     assert "| 0.89 | **met** |" in text and "the machine was busy" in text
 
 
-def test_made_held_out_like_motions():
+def _assert_rigid_resting_on(xyz, joints):
+    """Every bone of xyz (F, 16, 3) one length on all frames, and the lowest of ``joints``
+    (names) at one height above the floor (Z = 0) on every frame."""
     from core.sample.metrics import bone_lengths_over_frames
+    lengths = bone_lengths_over_frames(xyz)
+    np.testing.assert_allclose(lengths, lengths[:1].repeat(len(xyz), 0), atol=1e-9)
+    lowest = xyz[:, [JOINT_INDEX[n] for n in joints], 2].min(axis=1)
+    assert lowest.min() > 0.0 and np.ptp(lowest) < 1e-9
+
+
+def test_made_held_out_like_motions():
     bend = made_cases.bend_over_motion()
     raised = made_cases.arms_raised_motion()
     bow = made_cases.bow_motion()
     for xyz in (bend, raised, bow):
-        lengths = bone_lengths_over_frames(xyz)
-        np.testing.assert_allclose(lengths, lengths[:1].repeat(len(xyz), 0), atol=1e-9)
-        ankles = xyz[:, [JOINT_INDEX["ankle_l"], JOINT_INDEX["ankle_r"]], 2]
-        assert ankles.min() > 0.0 and np.ptp(ankles.min(axis=1)) < 1e-9  # on the floor
+        _assert_rigid_resting_on(xyz, ("ankle_l", "ankle_r"))  # standing on the floor
     # the bend: the trunk (pelvis -> neck) within 35 degrees of horizontal at the bottom
     trunk = bend[:, JOINT_INDEX["neck"]] - bend[:, JOINT_INDEX["pelvis"]]
     tilt = np.degrees(np.arctan2(np.hypot(trunk[:, 0], trunk[:, 1]), trunk[:, 2]))
@@ -225,11 +231,7 @@ def test_made_held_out_like_motions():
     # cartwheels: rigid bones, a hand or a foot on the floor on every frame, the trunk turning
     # right round (upside down once a turn) while the body travels sideways
     wheel = made_cases.cartwheel_motion()
-    lengths = bone_lengths_over_frames(wheel)
-    np.testing.assert_allclose(lengths, lengths[:1].repeat(len(wheel), 0), atol=1e-9)
-    ends = [JOINT_INDEX[n] for n in ("wrist_l", "wrist_r", "ankle_l", "ankle_r")]
-    lowest = wheel[:, ends, 2].min(axis=1)
-    assert lowest.min() > 0.0 and np.ptp(lowest) < 1e-9
+    _assert_rigid_resting_on(wheel, ("wrist_l", "wrist_r", "ankle_l", "ankle_r"))
     trunk = wheel[:, JOINT_INDEX["neck"]] - wheel[:, JOINT_INDEX["pelvis"]]
     assert trunk[0, 2] > 0.0 and trunk[15, 2] < -0.9 * np.linalg.norm(trunk[15])
     assert np.ptp(wheel[:, JOINT_INDEX["pelvis"], 0]) > 2.0
@@ -237,11 +239,7 @@ def test_made_held_out_like_motions():
     # degrees of level and the head top under half the stature, the diagonal pairs swinging in
     # turn, the body travelling forwards
     crawl = made_cases.crawl_motion()
-    lengths = bone_lengths_over_frames(crawl)
-    np.testing.assert_allclose(lengths, lengths[:1].repeat(len(crawl), 0), atol=1e-9)
-    rests = [JOINT_INDEX[n] for n in ("wrist_l", "wrist_r", "knee_l", "knee_r")]
-    lowest = crawl[:, rests, 2].min(axis=1)
-    assert lowest.min() > 0.0 and np.ptp(lowest) < 1e-9
+    _assert_rigid_resting_on(crawl, ("wrist_l", "wrist_r", "knee_l", "knee_r"))
     trunk = crawl[:, JOINT_INDEX["neck"]] - crawl[:, JOINT_INDEX["pelvis"]]
     tilt = np.degrees(np.arctan2(trunk[:, 2], np.hypot(trunk[:, 0], trunk[:, 1])))
     assert np.abs(tilt).max() < 20.0
