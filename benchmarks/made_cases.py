@@ -329,14 +329,13 @@ def _side_view(motion, seed, *, distance_m=3.4, eye_height_m=1.2):
     the pelvis's mean place from ``distance_m`` along the first frame's hip line."""
     def make(out_dir):
         xyz = motion()
-        w, h = SIZE
         pelvis = xyz[:, JOINT_INDEX["pelvis"]].mean(axis=0)
         left = xyz[0, JOINT_INDEX["hip_l"]] - xyz[0, JOINT_INDEX["hip_r"]]
         left = np.array([left[0], left[1], 0.0]) / np.hypot(left[0], left[1])
         eye = pelvis + distance_m * left
         eye[2] = eye_height_m
         camera = look_at_camera(eye, (pelvis[0], pelvis[1], 0.5 * pelvis[2]),
-                                focal_px=35.0 / 36.0 * w, image_size=SIZE)
+                                focal_px=35.0 / 36.0 * SIZE[0], image_size=SIZE)
         render.render_case(out_dir, motion=xyz, camera=camera, seed=seed, fps=FPS)
         return out_dir
     return make

@@ -33,7 +33,7 @@ from core.skeleton.reconstruct import SolveOptions  # noqa: E402
 from core.skeleton.solve import solve  # noqa: E402
 from core.body import BONES, JOINTS  # noqa: E402
 from core.skeleton.bone_lengths import (STATURE_BONES, STATURE_PAIRS,  # noqa: E402
-                                        STATURE_REST_FRACTION)
+                                        STATURE_REST_FRACTION, stature_of)
 
 PAPER = dict(p3p_seed=False, clip_lengths=False, clip_depth_choice=False, refine=False,
              leg_jitter_cap=False, planted_feet=False, torso_repair=False, torso_pose=False,
@@ -110,9 +110,8 @@ def chain_stature_m(joints):
     length = {b: float(np.median(np.linalg.norm(
         np.asarray(joints[ends[b][1]]["xyz_world"], np.float64)
         - np.asarray(joints[ends[b][0]]["xyz_world"], np.float64), axis=1))) for b in names}
-    total = sum(length[b] for b in STATURE_BONES)
-    total += sum(0.5 * (length[a] + length[b]) for a, b in STATURE_PAIRS)
-    return total / (1.0 - STATURE_REST_FRACTION)
+    # stature_of(lengths, H) = sum + STATURE_REST_FRACTION H = H, solved for H
+    return stature_of(length, 0.0) / (1.0 - STATURE_REST_FRACTION)
 
 
 def _truth(case_dir):
