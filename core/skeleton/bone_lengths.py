@@ -141,7 +141,8 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
                                                           JOINT_INDEX["hip_r"]]].min(axis=1))
     key_xy = xy[:, KEY_INDEX]
     width_px = np.linalg.norm(key_xy[:, 0] - key_xy[:, 1], axis=1)
-    rise_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - key_xy[:, 2], axis=1)
+    shoulders_mid = 0.5 * (key_xy[:, 0] + key_xy[:, 1])
+    rise_px = np.linalg.norm(shoulders_mid - key_xy[:, 2], axis=1)
     spine_px = np.linalg.norm(xy[:, JOINT_INDEX["chest"]] - xy[:, JOINT_INDEX["pelvis"]], axis=1)
     table_clavicle = 0.5 * (table["clavicle_l"] + table["clavicle_r"])
     table_half = 0.5 * table["shoulder_width"]
@@ -152,12 +153,10 @@ def key_triangle_shape(xy, table, quantile, confidence=None, spine_depth=None):
     # towards the camera does not change it: at least BROADSIDE_SHARE of its largest), and with
     # the model's 3D the SPINE_ACROSS_SHARE of those where the model has the spine nearest the
     # image plane
-    trunk_px = np.linalg.norm(0.5 * (key_xy[:, 0] + key_xy[:, 1]) - xy[:, JOINT_INDEX["pelvis"]],
-                              axis=1)
-    leg_px = np.max([np.linalg.norm(xy[:, JOINT_INDEX[f"hip_{s}"]] - xy[:, JOINT_INDEX[f"knee_{s}"]],
-                                    axis=1)
-                     + np.linalg.norm(xy[:, JOINT_INDEX[f"knee_{s}"]]
-                                      - xy[:, JOINT_INDEX[f"ankle_{s}"]], axis=1)
+    trunk_px = np.linalg.norm(shoulders_mid - xy[:, JOINT_INDEX["pelvis"]], axis=1)
+    leg_px = np.max([np.linalg.norm(np.diff(xy[:, [JOINT_INDEX[f"{j}_{s}"]
+                                                    for j in ("hip", "knee", "ankle")]], axis=1),
+                                    axis=2).sum(axis=1)
                      for s in ("l", "r")], axis=0)
     trunk_share = trunk_px / np.maximum(leg_px, 1e-6)
     measure = trunk_share >= BROADSIDE_SHARE * np.quantile(trunk_share, 0.95)
