@@ -134,6 +134,38 @@ def _num(value, digits=1):
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _averages(rows, source, made):
+    """The averages table of one source over the bench's renders (``made`` False, with issue
+    13's targets) or the made cases (markdown lines; none where the group has no row)."""
+    group = [r for r in rows if bool(r.get("made")) == made and r["source"] == source]
+    if not group:
+        return []
+    title = "made cases" if made else "bench renders"
+    lines = ["", f"| variant ({title}) | mpjpe | pa | accel | worst mpjpe | target |",
+             "|---|---|---|---|---|---|"]
+    for key, label, *_rest in VARIANTS:
+        mine = [r for r in group if r["variant"] == key and "error" not in r]
+        failed = sum(1 for r in group if r["variant"] == key and "error" in r)
+        if not mine:
+            continue
+        mean = {k: statistics.fmean(r[k] for r in mine)
+                for k in ("mpjpe_mm", "pa_mpjpe_mm", "accel_mm")}
+        worst = max(mine, key=lambda r: r["mpjpe_mm"])
+        # issue 13's targets are on the bench's renders
+        target = {} if made else TARGETS.get((source, key), {})
+        verdict = [f"{k} <= {v:.0f}: {'met' if mean[k] <= v else 'not met'}"
+                   for k, v in target.items()]
+        if source == "gt-2d" and key == "cue" and not made:
+            verdict.append(f"no case over {GT_CASE_LIMIT_MM:.0f}: "
+                           f"{'met' if worst['mpjpe_mm'] <= GT_CASE_LIMIT_MM else 'not met'}")
+        if failed:
+            verdict.append(f"failed on {failed} clip(s)")
+        lines.append(f"| {label} | {mean['mpjpe_mm']:.1f} | {mean['pa_mpjpe_mm']:.1f} | "
+                     f"{mean['accel_mm']:.2f} | {worst['mpjpe_mm']:.1f} ({worst['case']}) | "
+                     f"{'; '.join(verdict) or '-'} |")
+    return lines
+
+
 def render(rows):
     """The page: per-clip tables and the averages with issue 13's targets (markdown lines)."""
     cases = list(dict.fromkeys(r["case"] for r in rows))
@@ -166,34 +198,7 @@ def render(rows):
                 f"({FOCAL_HOW.get(default.get('focal_source'), '-')}) | "
                 f"{_num(anchor.get('pa_mpjpe_mm')) if source == 'gt-2d' else '-'} |")
         for made in (False, True):
-            group = [r for r in rows if bool(r.get("made")) == made]
-            if not any(r["source"] == source for r in group):
-                continue
-            title = "made cases" if made else "bench renders"
-            lines += ["", f"| variant ({title}) | mpjpe | pa | accel | worst mpjpe | target |",
-                      "|---|---|---|---|---|---|"]
-            for key, label, *_rest in VARIANTS:
-                mine = [r for r in group if r["source"] == source and r["variant"] == key
-                        and "error" not in r]
-                failed = sum(1 for r in group if r["source"] == source and r["variant"] == key
-                             and "error" in r)
-                if not mine:
-                    continue
-                mean = {k: statistics.fmean(r[k] for r in mine)
-                        for k in ("mpjpe_mm", "pa_mpjpe_mm", "accel_mm")}
-                worst = max(mine, key=lambda r: r["mpjpe_mm"])
-                # issue 13's targets are on the bench's renders
-                target = {} if made else TARGETS.get((source, key), {})
-                verdict = [f"{k} <= {v:.0f}: {'met' if mean[k] <= v else 'not met'}"
-                           for k, v in target.items()]
-                if source == "gt-2d" and key == "cue" and not made:
-                    verdict.append(f"no case over {GT_CASE_LIMIT_MM:.0f}: "
-                                   f"{'met' if worst['mpjpe_mm'] <= GT_CASE_LIMIT_MM else 'not met'}")
-                if failed:
-                    verdict.append(f"failed on {failed} clip(s)")
-                lines.append(f"| {label} | {mean['mpjpe_mm']:.1f} | {mean['pa_mpjpe_mm']:.1f} | "
-                             f"{mean['accel_mm']:.2f} | {worst['mpjpe_mm']:.1f} ({worst['case']}) | "
-                             f"{'; '.join(verdict) or '-'} |")
+            lines += _averages(rows, source, made)
         if source == "gt-2d":
             anchors = [r["pa_mpjpe_mm"] for r in rows if r["variant"] == "blazepose_alone"
                        and not r.get("made")]
