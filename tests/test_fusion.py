@@ -447,7 +447,8 @@ def test_no_collapse_when_the_person_vanishes(landmark_model, walk_case):
     # question, tested on its own, and the model's reading of it moves with the machine's
     # arithmetic)
     assert np.all(tracks.confidence[3:6] < 0.5)
-    assert _pck20(_nearer_sides(tracks.xy[6:], truth[6:]), truth[6:]) >= 0.85
+    after = _nearer_sides(tracks.xy[6:], truth[6:])
+    assert np.mean(np.hypot(*(after - truth[6:]).transpose(2, 0, 1))) <= 0.15 * torso
     assert np.isnan(tracks.model_presence[3:6]).sum() == 0  # the model ran and said "nobody"
     assert np.all(tracks.model_presence[3:6] < 0.5)
 
@@ -464,13 +465,14 @@ def test_keyframes_override_and_relearn_the_definitions(landmark_model, walk_cas
     key_neck = truth[4, J["neck"]] + 0.3 * torso * up
     key_wrist = truth[4, J["wrist_l"]] + [0.25 * torso, 0.0]
     keys = {5: {"neck": key_neck.tolist(), "wrist_l": key_wrist.tolist()}}
-    def rise_of(tracks):
-        return ((tracks.xy[:, J["neck"]] - truth[:, J["neck"]]) @ up) / torso
+    def rise_of(run):
+        # the fused answers, before the clip-wide smoothing of ``result``
+        return ((np.array(run.xy)[:, J["neck"]] - truth[:, J["neck"]]) @ up) / torso
     # without keys the whole track follows the frame-one convention
-    _run_obj, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model)
-    assert np.all(np.abs(rise_of(tracks) - 0.15) < 0.07), rise_of(tracks)
-    _run_obj, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model, keys)
-    rise = rise_of(tracks)
+    run, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model)
+    assert np.all(np.abs(rise_of(run) - 0.15) < 0.07), rise_of(run)
+    run, tracks = _run(open_video(walk_case.clip_path), markers, landmark_model, keys)
+    rise = rise_of(run)
     # the frames before the key lean towards it (tracked back from it), so the run meets it
     # without a jump
     assert np.all(rise[1:4] > 0.16) and rise[3] > rise[1], rise
@@ -588,8 +590,10 @@ def test_frame_one_takes_the_answer_nearest_the_markers(walk_case, monkeypatch):
         model = FirstCropModel(source, truth, shift=(0.3 * torso, 0.0))
         run, tracks = _run(source, read_markers(walk_case.markers_path), model)
         assert model.calls - run.model_runs == 0
-        # from frame 3, the first the model reads after frame one
-        return np.hypot(*(tracks.xy[2:, knees] - truth[2:, knees]).transpose(2, 0, 1)) / torso
+        # from frame 3, the first the model reads after frame one; the fused answers, before
+        # the clip-wide smoothing of ``result`` carries frame one's markers into the next frames
+        xy = np.array(run.xy)
+        return np.hypot(*(xy[2:, knees] - truth[2:, knees]).transpose(2, 0, 1)) / torso
     # one read: the knees' definitions are learned from the misread answer, and the knees of
     # every frame the model reads right sit off by what was learned
     assert np.all(knee_errors(1) > 0.15)

@@ -18,6 +18,7 @@ from ..inputs import run_inputs
 from ..landmarks import crop_from_alignment
 from ..landmarks.blazepose import ALIGN_CENTRE, ALIGN_EXTENT
 from ..plan import PARTS, anatomical_length
+from ..smoothing import smooth_tracks
 from . import identity, sides, steps
 from .definitions import JointDefinitions
 from .steps import ANCHOR, FUSE_STAGES, FrameState, torso_of
@@ -628,14 +629,17 @@ class FusedRun:
             yield len(self.frames), self.total
 
     def result(self):
-        """Tracks of every frame finished so far; runs of low-confidence frames interpolated
-        (section 3.2); model_presence and model_xyz filled."""
+        """Tracks of every frame finished so far: runs of low-confidence frames interpolated
+        (section 3.2), then every joint smoothed over the frames (``smoothing``: the Kalman
+        model run forwards and backwards, the keys and the markers held); model_presence and
+        model_xyz filled."""
         if not self.frames:
             raise VidmocapError("no frame has been tracked yet")
-        xy = interpolate_unreliable(np.array(self.xy), np.array(self.confidence),
-                                    np.array(self.keyed), INTERPOLATE_BELOW, MAX_GAP)
+        confidence, keyed = np.array(self.confidence), np.array(self.keyed)
+        xy = interpolate_unreliable(np.array(self.xy), confidence, keyed, INTERPOLATE_BELOW,
+                                    MAX_GAP)
+        xy, _steps = smooth_tracks(xy, confidence, keyed, self.torso0)
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
-                      frames=np.array(self.frames, np.int64), xy=xy,
-                      confidence=np.array(self.confidence),
+                      frames=np.array(self.frames, np.int64), xy=xy, confidence=confidence,
                       model_presence=np.array(self.presence, np.float64),
                       model_xyz=np.array(self.xyz, np.float64))
