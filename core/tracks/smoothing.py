@@ -116,11 +116,12 @@ def smooth_tracks(xy, confidence, keyed, torso):
                      start)[0].reshape(len(steps), joints)
     chosen = steps[np.argmax(loglik, axis=0)]
     _ll, mf, pf, mp, pp = _filter(xy, r, (chosen * torso) ** 2, start, keep=True)
-    # RTS: C_t = P_(t|t) F^T P_(t+1|t)^-1 ; x_(t|T) = x_(t|t) + C_t (x_(t+1|T) - x_(t+1|t))
+    # RTS: C_t = P_(t|t) F^T P_(t+1|t)^-1 (every frame's at once) ;
+    # x_(t|T) = x_(t|t) + C_t (x_(t+1|T) - x_(t+1|t))
+    gain = pf[:-1] @ F.T @ np.linalg.inv(pp[1:])
     ms = mf.copy()
     for t in range(n - 2, -1, -1):
-        c = pf[t] @ F.T[None] @ np.linalg.inv(pp[t + 1])
-        ms[t] = mf[t] + c @ (ms[t + 1] - mp[t + 1])
+        ms[t] = mf[t] + gain[t] @ (ms[t + 1] - mp[t + 1])
     out = ms[:, :, 0].copy()
     out[held] = xy[held]
     out[~np.all(np.isfinite(xy), axis=2)] = np.nan
