@@ -1,5 +1,5 @@
 """Known-answer tests of core.tracks.smoothing: the Kalman model run as a fixed-interval smoother,
-its acceleration noise chosen per joint by the innovations' likelihood."""
+its acceleration and measurement noises chosen per joint by the innovations' likelihood."""
 
 import numpy as np
 import pytest
@@ -25,12 +25,12 @@ def _rms(a, b):
 
 def test_jitter_on_smooth_paths_is_taken_out_and_the_markers_kept(rng):
     truth = _paths(rng)
-    noisy = truth + rng.normal(0.0, smoothing.MEASURE_NOISE * TORSO, truth.shape)
+    noisy = truth + rng.normal(0.0, 0.03 * TORSO, truth.shape)
     noisy[0] = truth[0]
     conf = np.ones(truth.shape[:2])
-    out, chosen = smooth_tracks(noisy, conf, np.zeros(conf.shape, bool), TORSO)
+    out, chosen, _noise = smooth_tracks(noisy, conf, np.zeros(conf.shape, bool), TORSO)
     assert out.shape == truth.shape and out.dtype == np.float64
-    # white noise of the stated size: under half of it is left (0.40 on this seed)
+    # white noise: under half of it is left (0.44 on this seed)
     assert _rms(out[1:], truth[1:]) < 0.5 * _rms(noisy[1:], truth[1:])
     np.testing.assert_array_equal(out[0], truth[0])
     # slow paths: the likelihood keeps the acceleration noise at the bottom of the scale
@@ -49,11 +49,26 @@ def test_a_joint_turning_fast_is_given_room_to_accelerate(rng):
     noisy = truth + rng.normal(0.0, 0.03 * TORSO, truth.shape)
     noisy[0] = truth[0]
     conf = np.ones((frames, 2))
-    out, chosen = smooth_tracks(noisy, conf, np.zeros((frames, 2), bool), TORSO)
+    out, chosen, _noise = smooth_tracks(noisy, conf, np.zeros((frames, 2), bool), TORSO)
     assert chosen[1] > chosen[0]
     # the turn is followed, not cut short: its error is under the noise it was measured with
-    # (0.46 of it on this seed)
+    # (0.51 of it on this seed)
     assert _rms(out[1:, 1], truth[1:, 1]) < 0.6 * _rms(noisy[1:, 1], truth[1:, 1])
+
+
+def test_each_joint_is_given_the_scatter_its_measurements_have(rng):
+    # four joints on slow paths, measured with each of the grid's noises in turn: the likelihood
+    # finds each one's own scatter, and the joint measured to a pixel is not smoothed off it
+    truth = _paths(rng, frames=120, joints=4)
+    sigma = np.asarray(smoothing.MEASURE_NOISES)
+    noisy = truth + rng.normal(0.0, 1.0, truth.shape) * (sigma * TORSO)[None, :, None]
+    noisy[0] = truth[0]
+    conf = np.ones((120, 4))
+    out, _chosen, noise = smooth_tracks(noisy, conf, np.zeros((120, 4), bool), TORSO)
+    np.testing.assert_array_equal(noise, sigma)
+    for j in range(4):
+        # what is left of each joint's noise: under 0.7 of it (0.36-0.59 on this seed)
+        assert _rms(out[1:, j], truth[1:, j]) < 0.7 * _rms(noisy[1:, j], truth[1:, j])
 
 
 def test_keys_hold_a_doubtful_frame_follows_the_path_and_no_place_stays_none(rng):
@@ -67,7 +82,7 @@ def test_keys_hold_a_doubtful_frame_follows_the_path_and_no_place_stays_none(rng
     xy[20, 1] += TORSO
     conf[20, 1] = 0.05
     xy[30, 2] = np.nan
-    out, _chosen = smooth_tracks(xy, conf, keyed, TORSO)
+    out, _chosen, _noise = smooth_tracks(xy, conf, keyed, TORSO)
     np.testing.assert_array_equal(out[10, 0], xy[10, 0])
     assert np.hypot(*(out[20, 1] - truth[20, 1])) < 0.2 * TORSO
     assert np.all(np.isnan(out[30, 2])) and np.all(np.isfinite(out[31, 2]))
@@ -78,5 +93,6 @@ def test_keys_hold_a_doubtful_frame_follows_the_path_and_no_place_stays_none(rng
 @pytest.mark.parametrize("frames", [1, 2])
 def test_too_short_a_clip_comes_back_as_it_was(rng, frames):
     xy = rng.uniform(0, 100, (frames, 16, 2))
-    out, _chosen = smooth_tracks(xy, np.ones((frames, 16)), np.zeros((frames, 16), bool), TORSO)
+    out, _chosen, _noise = smooth_tracks(xy, np.ones((frames, 16)), np.zeros((frames, 16), bool),
+                                         TORSO)
     np.testing.assert_array_equal(out, xy)

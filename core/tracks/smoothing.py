@@ -8,26 +8,30 @@ frame t uses every measurement of the clip, so it removes jitter without the lag
 moving average adds on fast motion.
 
 How much a joint may accelerate (the process noise Q) differs from joint to joint and clip to
-clip: a wrist in a cartwheel turns through a circle, a hip in a walk barely bends its path. Q is
-chosen per joint from Q_STEPS by the clip's own evidence, the likelihood of the filter's
-innovations (the prediction-error decomposition):
+clip: a wrist in a cartwheel turns through a circle, a hip in a walk barely bends its path. How
+far a joint's measurements scatter around its path (the measurement noise R) differs too: a hip
+the model sees well is good to a pixel or two, a wrist crossing the body is not. Both are chosen
+per joint, Q from Q_STEPS and R from MEASURE_NOISES, by the clip's own evidence, the likelihood
+of the filter's innovations (the prediction-error decomposition):
 
     log L(Q) = sum_t -1/2 (d log S_t + |y_t|^2 / S_t),   y_t = z_t - H x_(t|t-1),
                                                           S_t = H P_(t|t-1) H^T + R_t
 
 (d = 2 axes; the first LIKELIHOOD_SKIP frames, where the filter is still settling, do not count).
-The measurement noise R_t is MEASURE_NOISE torso lengths at full confidence, growing as the
-confidence falls (R / c, as in the tracker's own update); keyed joints and the marked first
-frame are the artist's word and stay where they are.
+The measurement noise R_t is the chosen noise at full confidence, growing as the confidence falls
+(R / c, as in the tracker's own update). Too small an R is not free: the path must then follow
+every jitter and the innovations grow, so the likelihood settles on the scatter the joint really
+has, and a joint measured well is not smoothed away from its measurements. Keyed joints and the
+marked first frame are the artist's word and stay where they are.
 """
 
 import numpy as np
 
 from .kalman import transition_matrices
 
-# the fused joints' own error on a frame at full confidence, torso lengths (the measurement
-# noise R = (MEASURE_NOISE torso)^2 / confidence)
-MEASURE_NOISE = 0.06
+# the fused joints' own error on a frame at full confidence is chosen per joint among these,
+# torso lengths (the measurement noise R = (noise torso)^2 / confidence)
+MEASURE_NOISES = (0.0075, 0.015, 0.03, 0.06)
 CONFIDENCE_FLOOR = 0.05
 # the acceleration noise Q = (s torso)^2 per frame^4 is chosen per joint among these s
 Q_STEPS = (0.01, 0.02, 0.04, 0.08, 0.16)
@@ -95,27 +99,33 @@ def smooth_tracks(xy, confidence, keyed, torso):
     xy: (T, J, 2) float64 px, row 0 the marked frame (NaN where a joint has no place);
     confidence: (T, J) in [0, 1]; keyed: (T, J) bool; torso: the body's torso length on the
     marked frame, px. Returns (smoothed xy (T, J, 2) float64, the chosen acceleration noise
-    (J,) as Q_STEPS values). Keyed joints and row 0 keep their places exactly; a joint NaN on a
-    frame stays NaN there.
+    (J,) as Q_STEPS values, the chosen measurement noise (J,) as MEASURE_NOISES values). Keyed
+    joints and row 0 keep their places exactly; a joint NaN on a frame stays NaN there.
     """
     xy = np.asarray(xy, np.float64)
     n, joints = xy.shape[:2]
     if n < 3:
-        return xy.copy(), np.full(joints, Q_STEPS[0])
+        return xy.copy(), np.full(joints, Q_STEPS[0]), np.full(joints, MEASURE_NOISES[-1])
     held = np.asarray(keyed, bool).copy()
     held[0] = True
-    # R = (MEASURE_NOISE torso)^2 / c, the artist's word held to the pixel
-    r = (MEASURE_NOISE * torso) ** 2 / np.maximum(np.asarray(confidence, np.float64),
-                                                  CONFIDENCE_FLOOR)
-    r[held] = KEY_NOISE
+    # R = (noise torso)^2 / c for every noise of the grid, (noises, T, J); the artist's word
+    # held to the pixel
+    noises = np.asarray(MEASURE_NOISES)
+    confidence = np.maximum(np.asarray(confidence, np.float64), CONFIDENCE_FLOOR)
+    r_all = (noises[:, None, None] * torso) ** 2 / confidence[None]
+    r_all[:, held] = KEY_NOISE
     start = np.array([1.0, (START_SPEED * torso) ** 2, (START_ACCELERATION * torso) ** 2])
-    # every joint under every step of Q at once: (steps x joints) filters
+    # every joint under every pair of R and Q at once: (noises x steps x joints) filters, the
+    # filters' columns ordered noise-major, then step, then joint
     steps = np.asarray(Q_STEPS)
-    q_all = np.repeat((steps * torso) ** 2, joints)
-    loglik = _filter(np.tile(xy, (1, len(steps), 1)), np.tile(r, (1, len(steps))), q_all,
-                     start)[0].reshape(len(steps), joints)
-    chosen = steps[np.argmax(loglik, axis=0)]
-    _ll, mf, pf, mp, pp = _filter(xy, r, (chosen * torso) ** 2, start, keep=True)
+    grid = len(noises) * len(steps)
+    r_grid = np.repeat(r_all, len(steps), axis=0).transpose(1, 0, 2).reshape(n, grid * joints)
+    q_grid = np.tile(np.repeat((steps * torso) ** 2, joints), len(noises))
+    loglik = _filter(np.tile(xy, (1, grid, 1)), r_grid, q_grid, start)[0]
+    best = np.argmax(loglik.reshape(grid, joints), axis=0)
+    noise_at, step_at = np.divmod(best, len(steps))
+    r = r_all[noise_at, :, np.arange(joints)].T
+    _ll, mf, pf, mp, pp = _filter(xy, r, (steps[step_at] * torso) ** 2, start, keep=True)
     # RTS: C_t = P_(t|t) F^T P_(t+1|t)^-1 (every frame's at once) ;
     # x_(t|T) = x_(t|t) + C_t (x_(t+1|T) - x_(t+1|t))
     gain = pf[:-1] @ F.T @ np.linalg.inv(pp[1:])
@@ -125,4 +135,4 @@ def smooth_tracks(xy, confidence, keyed, torso):
     out = ms[:, :, 0].copy()
     out[held] = xy[held]
     out[~np.all(np.isfinite(xy), axis=2)] = np.nan
-    return out, chosen
+    return out, steps[step_at], noises[noise_at]

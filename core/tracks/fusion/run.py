@@ -638,7 +638,7 @@ class FusedRun:
         confidence, keyed = np.array(self.confidence), np.array(self.keyed)
         xy = interpolate_unreliable(np.array(self.xy), confidence, keyed, INTERPOLATE_BELOW,
                                     MAX_GAP)
-        xy, _steps = smooth_tracks(xy, confidence, keyed, self.torso0)
+        xy, _steps, _noises = smooth_tracks(xy, confidence, keyed, self.torso0)
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=confidence,
                       model_presence=np.array(self.presence, np.float64),
