@@ -1,7 +1,7 @@
 """Quick per-clip scoring of the tracker on the bench cases: pck20 / lost on all 16 joints and
 on the 14 joints MediaPipe maps (no head_top, no chest), and the tracking fps.
 
-    PYTHONPATH=. python benchmarks/fusion_eval.py [--only walk,wave] [--detector on|off]
+    PYTHONPATH=. python benchmarks/fusion_eval.py [--only walk,wave] [--detector on|fast|off]
         [--clips DIR] [--cpu N] [--json out.json] [--max-frames N] [--seed K --sigma PX]
 
 One process pinned to one CPU with OpenCV at one thread; frames are decoded before timing
@@ -25,7 +25,7 @@ REAL = ("real-goalkeeper",)
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     tracker_cases.add_arguments(parser)
-    parser.add_argument("--detector", choices=("on", "off"), default="on")
+    parser.add_argument("--detector", choices=("on", "fast", "off"), default="on")
     parser.add_argument("--json", help="write the per-clip rows here")
     parser.add_argument("--max-frames", type=int, help="track and score only the first N frames")
     parser.add_argument("--seed", type=int, default=0,

@@ -379,3 +379,17 @@ def test_keyed_armature_feet_stay_planted(clip, noise_m, bound_m):
     print(f"keyed planted-foot drift, noise {noise_m * 1000:.0f} mm: "
           f"{drift[False] * 1000:.1f} mm -> {drift[True] * 1000:.2f} mm")
     assert drift[False] > 0.02 and drift[True] < bound_m
+
+
+def test_the_clip_settings_choose_the_detector(clip):
+    from vidmocap_addon.tracking import _detector
+    settings = clip.vidmocap
+    assert settings.use_detector and not settings.fast_tracking   # the defaults: every frame
+    assert _detector(settings) == "on"
+    try:
+        settings.fast_tracking = True
+        assert _detector(settings) == "fast"
+        settings.use_detector = False
+        assert _detector(settings) == "off"
+    finally:
+        settings.use_detector, settings.fast_tracking = True, False

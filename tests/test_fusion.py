@@ -308,6 +308,18 @@ def test_an_unknown_detector_is_refused(tiny_case):
                  detector="maybe")
 
 
+def test_fast_runs_the_model_on_every_other_frame(monkeypatch, tiny_case):
+    from core.tracks import tracker
+    from core.tracks.fusion import FusedRun
+    monkeypatch.setattr(tracker, "_landmark_model", lambda: object())
+    source, markers = open_video(tiny_case.clip_path), read_markers(tiny_case.markers_path)
+    for detector, stride in (("on", 1), ("fast", 2)):
+        run = tracker.make_run(source, markers, detector=detector)
+        assert isinstance(run, FusedRun) and run.model_stride == stride
+    with pytest.raises(VidmocapError, match="model_stride 3"):
+        FusedRun(source, markers, model=object(), model_stride=3)
+
+
 def test_an_opencv_that_cannot_read_the_model_says_so_and_tracks_without_it(monkeypatch,
                                                                             tiny_case):
     from core.tracks import tracker
@@ -405,22 +417,23 @@ class Blanked:
             yield number, (np.full_like(image, 128) if number in self.blank else image)
 
 
-def _run(source, markers, model, keyframes=None):
+def _run(source, markers, model, keyframes=None, model_stride=1):
     from core.tracks.fusion import FusedRun
-    run = FusedRun(source, markers, model=model, keyframes=keyframes)
+    run = FusedRun(source, markers, model=model, keyframes=keyframes, model_stride=model_stride)
     for _ in run.steps():
         pass
     return run, run.result()
 
 
-def test_fused_tracker_follows_the_synthetic_walk(landmark_model, walk_case):
+@pytest.mark.parametrize("model_stride", [1, 2])
+def test_fused_tracker_follows_the_synthetic_walk(landmark_model, walk_case, model_stride):
     run, tracks = _run(open_video(walk_case.clip_path), read_markers(walk_case.markers_path),
-                       landmark_model)
+                       landmark_model, model_stride=model_stride)
     assert _pck20(tracks.xy, _truth(walk_case)) >= 0.9
-    # the model read frame one on FIRST_READS crops, then frames 3, 5, 7, 9 and the last; the
-    # frames between were fused halfway
+    # the model read frame one on FIRST_READS crops, then every later frame (stride 1), or
+    # frames 3, 5, 7, 9 and the last with the frames between fused halfway (stride 2)
     from core.tracks.fusion import run as fused_run
-    assert run.model_runs == fused_run.FIRST_READS + 5
+    assert run.model_runs == fused_run.FIRST_READS + (9 if model_stride == 1 else 5)
     assert tracks.model_presence.shape == (10,) and np.all(tracks.model_presence[1:] > 0.5)
     assert tracks.model_xyz.shape == (10, len(JOINTS), 3)
     # hips-centred metres: the pelvis at the origin, the body about a metre and a half tall

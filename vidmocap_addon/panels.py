@@ -45,6 +45,9 @@ class VIDMOCAP_PT_main(bpy.types.Panel):
         col.operator("vidmocap.track_joints", icon='TRACKING_FORWARDS')
         col.operator("vidmocap.build_skeleton", icon='OUTLINER_OB_ARMATURE')
         layout.prop(settings, "use_detector")
+        row = layout.row()
+        row.active = settings.use_detector
+        row.prop(settings, "fast_tracking")
         layout.prop(settings, "lost_below", slider=True)
 
         if settings.status:

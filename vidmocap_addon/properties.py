@@ -30,6 +30,12 @@ class VIDMOCAP_PG_clip(bpy.types.PropertyGroup):
         description="Track Joints fuses the learned landmark model with the paper's tracker; "
                     "off: the paper's Kalman and morph-block tracker alone",
         default=True)
+    fast_tracking: BoolProperty(
+        name="Fast Tracking",
+        description="With the landmark model: run it on every other frame only, the frames "
+                    "between fused from its answers either side (about 1.6x faster; a little "
+                    "less accurate on fast motion and where people cross)",
+        default=False)
     lost_below: FloatProperty(
         name="Disable Below", description="Tracked markers whose confidence is below this are "
                                           "written disabled (the tracker lost the joint there)",

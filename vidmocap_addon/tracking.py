@@ -26,6 +26,13 @@ def _changed_frames(keyed, previous):
     return changed
 
 
+def _detector(settings):
+    """The tracker's detector setting (core.tracks.tracker.DETECTORS) from the clip's settings."""
+    if not settings.use_detector:
+        return "off"
+    return "fast" if settings.fast_tracking else "on"
+
+
 def _positions_at(clip, frame):
     """(16, 2) pixels of every joint's marker exactly at clip ``frame``, or None if one is missing."""
     size = clip_data.clip_size(clip)
@@ -88,7 +95,7 @@ class ClipTracking:
         keyframes = {f + offset: pts for f, pts in self.keyed.items() if f > start}
         self.run = tracker.make_run(source, markers, first=start + offset,
                                     last=last_clip_frame + offset, keyframes=keyframes or None,
-                                    detector="on" if clip.vidmocap.use_detector else "off",
+                                    detector=_detector(clip.vidmocap),
                                     options=options, warn=lambda _message: None)
         self.notice = self.run.notice  # why the landmark model could not run, or None
 

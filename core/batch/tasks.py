@@ -291,8 +291,9 @@ def convert_clip(*, name, clip, markers, out_dir, blend=False, bvh=False, fbx=Fa
     "FILE.blend:ARMATURE" to bake the motion onto (Blender); in_place: drop the rig's root
     travel; foot_contact: pin planted feet (Blender outputs); focal_mm + sensor_mm or focal_px:
     the camera (estimated when none); height_m: the subject's height, m; blender: a Blender
-    binary for the Blender outputs (else the bpy module); detector: "on" (the fused tracker)
-    or "off" (the paper's tracker alone), as ``track --detector``.
+    binary for the Blender outputs (else the bpy module); detector: "on" (the fused tracker),
+    "fast" (the same, the model on every other frame) or "off" (the paper's tracker alone), as
+    ``track --detector``.
 
     Returns {"clip": name, "status": "converted" | "failed", "frames": tracked frames or None,
     "seconds": wall time, "reason": one line or None, "worker": "host:pid", "files": [names]},

@@ -154,7 +154,11 @@ def print_summary(command, files, tracks, *, focal_line=None):
 
 
 def add_detector_argument(parser):
-    """The `--detector on|off` option of track, run and batch (core.tracks.tracker.make_run)."""
-    parser.add_argument("--detector", choices=("on", "off"), default="on",
-                        help="on: fuse the landmark model with the paper's tracker (needs "
-                             "`python -m core model fetch` once); off: the paper's tracker alone")
+    """The `--detector on|fast|off` option of track, run and batch
+    (core.tracks.tracker.make_run)."""
+    parser.add_argument("--detector", choices=("on", "fast", "off"), default="on",
+                        help="on: fuse the landmark model, run on every frame, with the paper's "
+                             "tracker (needs `python -m core model fetch` once); fast: the model "
+                             "on every other frame (about 1.6x faster, a little less accurate on "
+                             "fast motion and with people crossing); off: the paper's tracker "
+                             "alone")

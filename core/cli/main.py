@@ -1,10 +1,10 @@
 """``python -m core COMMAND ...``: the command line of the core (no Blender needed).
 
     track CLIP --markers M.json --out tracks.json [--frames A:B] [--keyframes K.json]
-          [--detector on|off]
+          [--detector on|fast|off]
     solve tracks.json --out skeleton.json [--focal-mm F --sensor-mm S | --focal-px F] [--height H]
           [--bvh out.bvh]
-    run CLIP --markers M.json --out-dir D [--frames A:B] [--detector on|off]
+    run CLIP --markers M.json --out-dir D [--frames A:B] [--detector on|fast|off]
         [the camera options of solve]          track + solve
     demo --out-dir D                           the main job on the built-in sample clip
     batch FOLDER --out-dir D [--workers N | --scheduler tcp://HOST:8786] ...

@@ -596,7 +596,9 @@ class TrackingRun:
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
 
 
-DETECTORS = ("on", "off")
+# the detector settings: "on" the fused tracker with the landmark model on every frame, "fast"
+# the same with the model on every other frame, "off" the paper's tracker alone
+DETECTORS = ("on", "fast", "off")
 _MODELS = {}
 
 
@@ -621,8 +623,10 @@ def _warn_stderr(message):
 
 def make_run(source, markers, *, first=None, last=None, keyframes=None, detector="on",
              options=None, warn=None):
-    """The tracking run for ``detector``: "on" the fused tracker (``core.tracks.fusion.FusedRun``),
-    "off" the paper's tracker alone (``TrackingRun``, with ``options`` TrackerOptions).
+    """The tracking run for ``detector``: "on" the fused tracker (``core.tracks.fusion.FusedRun``)
+    with the landmark model on every frame, "fast" the same with the model on every other frame
+    (the frames between fused from the answers either side), "off" the paper's tracker alone
+    (``TrackingRun``, with ``options`` TrackerOptions).
 
     A missing or corrupt model file is bad input (VidmocapError naming the fetch command).
     Where this OpenCV cannot read the model, ``warn(message)`` (default: one line on stderr)
@@ -632,7 +636,7 @@ def make_run(source, markers, *, first=None, last=None, keyframes=None, detector
     if detector not in DETECTORS:
         raise VidmocapError(f"detector {detector!r}: expected one of {', '.join(DETECTORS)}")
     notice = None
-    if detector == "on":
+    if detector in ("on", "fast"):
         from .landmarks import ModelUnreadable
         try:
             model = _landmark_model()
@@ -642,7 +646,7 @@ def make_run(source, markers, *, first=None, last=None, keyframes=None, detector
         else:
             from .fusion import FusedRun
             run = FusedRun(source, markers, model=model, first=first, last=last,
-                           keyframes=keyframes)
+                           keyframes=keyframes, model_stride=2 if detector == "fast" else 1)
             run.notice = None
             return run
     run = TrackingRun(source, markers, first=first, last=last, keyframes=keyframes,
@@ -657,8 +661,8 @@ def track_clip(source, markers, *, first=None, last=None, keyframes=None, option
 
     source: VideoSource; markers: Markers on frame ``first``; keyframes: {frame: {joint: (x, y)}}
     corrections; options: TrackerOptions (the paper's tracker); progress: callable(done, total);
-    detector: "on" the fused tracker with the landmark model, "off" the paper's tracker alone
-    (``make_run``). Returns Tracks.
+    detector: "on" the fused tracker with the landmark model on every frame, "fast" with it on
+    every other frame, "off" the paper's tracker alone (``make_run``). Returns Tracks.
     """
     run = make_run(source, markers, first=first, last=last, keyframes=keyframes,
                    detector=detector, options=options)

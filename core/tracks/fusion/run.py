@@ -35,10 +35,6 @@ MAX_ROWS, MAX_COLS = 16, 8
 # low-confidence runs of at most MAX_GAP frames are interpolated (section 3.2)
 INTERPOLATE_BELOW = 0.25
 MAX_GAP = 6
-# the model runs on every MODEL_STRIDE-th frame; a frame between is fused with the
-# model's answers on the frames either side of it (the model's forward pass is most of a
-# frame's time)
-MODEL_STRIDE = 2
 # an answer whose look (``identity.Look``: the colours of the trunk and limbs) lies further than
 # LOOK_GATE (dE) from the marked person's lies on someone else, such as a person passing in
 # front: it is refused, and until an answer is taken again the marked person is hidden and the
@@ -104,13 +100,20 @@ class FusedRun:
 
     source: VideoSource; markers: Markers of frame ``first``; first, last: 1-based inclusive
     range (default: the marked frame to the clip's end); keyframes: {frame: {joint: (x, y)}};
-    model: a ``core.tracks.landmarks.LandmarkModel``.
+    model: a ``core.tracks.landmarks.LandmarkModel``; model_stride: the model runs on every
+    model_stride-th frame (1: every frame; 2: every other frame, a frame between fused with the
+    model's answers on the frames either side of it, for about half the model's time, which is
+    most of a frame's).
     ``steps()`` yields (done, total) per frame; ``result()`` returns Tracks of the frames done.
     """
 
-    def __init__(self, source, markers, *, model, first=None, last=None, keyframes=None):
+    def __init__(self, source, markers, *, model, first=None, last=None, keyframes=None,
+                 model_stride=1):
+        if model_stride not in (1, 2):
+            raise VidmocapError(f"model_stride {model_stride!r}: expected 1 or 2")
         self.source = source
         self.model = model
+        self.model_stride = model_stride
         self.first, self.last, self.keyframes, self.markers_xy = run_inputs(
             source, markers, first=first, last=last, keyframes=keyframes)
         self._limit = np.array(source.size, np.float64) - 0.5
@@ -577,13 +580,14 @@ class FusedRun:
     # -- public ------------------------------------------------------------------------------
 
     def _skips(self, number):
-        """Whether the model skips frame ``number`` (every other frame, ``MODEL_STRIDE``): never
-        on a key, on the clip's last frame, or while the person is lost or hidden."""
-        return (MODEL_STRIDE > 1 and not self.backward and number < self.last
+        """Whether the model skips frame ``number`` (with ``model_stride`` 2, every other
+        frame): never on a key, on the clip's last frame, or while the person is lost or
+        hidden."""
+        return (self.model_stride > 1 and not self.backward and number < self.last
                 and number not in self.keyframes
                 and self.lost == 0 and self.coast_from is None
                 and self.prev.landmarks is not None
-                and (number - self.first) % MODEL_STRIDE != 0)
+                and (number - self.first) % self.model_stride != 0)
 
     def _keep_recent(self, number, image):
         """Keep the frames a key ahead may track again backwards (``_track_back``)."""
