@@ -33,7 +33,7 @@ class VIDMOCAP_PG_clip(bpy.types.PropertyGroup):
     fast_tracking: BoolProperty(
         name="Fast Tracking",
         description="With the landmark model: run it on every other frame only, the frames "
-                    "between fused from its answers either side (about 1.6x faster; a little "
+                    "between fused from its answers either side (about 1.4x faster; a little "
                     "less accurate on fast motion and where people cross)",
         default=False)
     lost_below: FloatProperty(

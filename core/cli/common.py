@@ -159,6 +159,6 @@ def add_detector_argument(parser):
     parser.add_argument("--detector", choices=("on", "fast", "off"), default="on",
                         help="on: fuse the landmark model, run on every frame, with the paper's "
                              "tracker (needs `python -m core model fetch` once); fast: the model "
-                             "on every other frame (about 1.6x faster, a little less accurate on "
+                             "on every other frame (about 1.4x faster, a little less accurate on "
                              "fast motion and with people crossing); off: the paper's tracker "
                              "alone")
