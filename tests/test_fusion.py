@@ -127,8 +127,8 @@ def test_the_crop_turns_at_most_crop_turn_a_frame_from_the_last_good_crop():
         pytest.approx(-steps.CROP_TURN)
     # a turn within the cap is the prediction's own
     assert steps.crop_near(body(0.2), good, body(0.0), 0).theta == pytest.approx(0.2)
-    # the cap is per frame since the good crop: two frames on (the model reads every other
-    # frame), twice as far; five frames on no further than two
+    # the cap is per frame since the good crop: two frames on (a frame skipped or refused
+    # between), twice as far; five frames on no further than two
     assert steps.crop_near(body(np.pi / 2), good, body(0.0), 0, 2).theta == \
         pytest.approx(2 * steps.CROP_TURN)
     assert steps.crop_near(body(np.pi / 2), good, body(0.0), 0, 5).theta == \

@@ -46,11 +46,11 @@ CROP_PAD = 0.35
 CROP_CHANGE = 1.3
 REFIND_GROWTH = 0.25
 REFIND_MAX_LOST = 4
-# the crop turns at most CROP_TURN radians a frame, over at most TURN_FRAMES frames (the model
-# reads every other frame), from the last crop whose landmarks were taken: a body turns in the
-# image plane by a few tenths of a radian a frame at most (a cartwheel at a turn a second: 0.2),
-# while a filter overshooting a jerk can whip the predicted trunk round by a right angle, and
-# the model misreads a body turned that far in its crop
+# the crop turns at most CROP_TURN radians a frame, over at most TURN_FRAMES frames (a frame the
+# model skipped or whose answer was refused), from the last crop whose landmarks were taken: a
+# body turns in the image plane by a few tenths of a radian a frame at most (a cartwheel at a
+# turn a second: 0.2), while a filter overshooting a jerk can whip the predicted trunk round by
+# a right angle, and the model misreads a body turned that far in its crop
 CROP_TURN = 0.35
 TURN_FRAMES = 2
 # a block match further than GATE torso lengths (plus the joint's motion) from the prediction
