@@ -6,14 +6,18 @@ import cv2
 import numpy as np
 
 LABELS = {"vidmocap": "vidmocap (ours, detector on)",
+          "vidmocap-fast": "vidmocap, detector fast (the model on every other frame)",
           "vidmocap-off": "vidmocap, detector off (the paper's tracker)",
           "model-alone": "landmark model alone", "mediapipe": "MediaPipe Pose 0.10.21",
           "lk": "OpenCV pyramidal LK", "blender-default": "Blender default",
           "blender-tuned": "Blender tuned"}
-SHORT = {"vidmocap": "ours on", "vidmocap-off": "ours off", "model-alone": "model alone",
+SHORT = {"vidmocap": "ours on", "vidmocap-fast": "ours fast", "vidmocap-off": "ours off",
+         "model-alone": "model alone",
          "mediapipe": "MediaPipe", "lk": "LK", "blender-default": "Blender default",
          "blender-tuned": "Blender tuned"}
-OURS = ("vidmocap", "vidmocap-off")
+OURS = ("vidmocap", "vidmocap-fast", "vidmocap-off")
+# each of our methods' `--detector` setting (core.tracks.tracker.DETECTORS)
+DETECTOR = {"vidmocap": "on", "vidmocap-fast": "fast", "vidmocap-off": "off"}
 ANCHORS = ("lk", "blender-default", "blender-tuned")
 NO_16 = ("mediapipe",)  # methods scored on the 14 shared joints only
 # issue 12's targets
@@ -482,7 +486,10 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
         "averaged apart. A method that fails on a case (the process crashes or stops with an "
         "error) has every joint after frame 1 lost there, and the table says so.", "",
         "- **vidmocap (ours, detector on)**: `core.tracks.tracker.track_clip(..., detector=\"on\")`, "
-        "the paper's tracker fused with the BlazePose landmark model, default options.",
+        "the paper's tracker fused with the BlazePose landmark model on every frame, default "
+        "options.",
+        "- **vidmocap, detector fast**: `track_clip(..., detector=\"fast\")`, the same with the "
+        "model on every other frame (the frame between fused with its answers either side).",
         "- **vidmocap, detector off**: `track_clip(..., detector=\"off\")`, the paper's tracker "
         "alone (Kalman + morph-blocks).",
         "- **landmark model alone** (`benchmarks/anchors_model.py`): the BlazePose GHUM full "
@@ -530,7 +537,7 @@ def render(cases, rows, rows_3d, memory, context, *, rows_retarget=(), rows_feet
               f"Every {TARGET_SIZE[0]}x{TARGET_SIZE[1]} case, one process after the other per "
               "case, each pinned to the same CPU (os.sched_setaffinity) with OpenCV "
               "(OPENCV_FOR_THREADS_NUM, and MediaPipe's cv2.setNumThreads) and OpenMP/BLAS at one "
-              "thread: `python -m core track CLIP --markers ... --out ... --detector on|off` "
+              "thread: `python -m core track CLIP --markers ... --out ... --detector on|fast|off` "
               "(start-up, model loading, decoding and writing included) and MediaPipe's pipeline "
               "(benchmarks/mediapipe_pose.py --stream in its venv: start-up, decoding and the pose "
               "solution). fps = (frames - 1) / the process's wall time.", ""]

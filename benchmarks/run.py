@@ -6,8 +6,9 @@
                              [--mediapipe-venv DIR] [--memory-clip NAME] [--skip-speed]
                              [--bvh ../shared/bench/bvh] [--skip-retarget]
 
-Methods: vidmocap (our tracker, the landmark model fused with the paper's tracker), vidmocap-off
-(the paper's tracker alone, ``detector="off"``), model-alone (benchmarks/anchors_model.py: the
+Methods: vidmocap (our tracker, the landmark model fused with the paper's tracker), vidmocap-fast
+(the same with the model on every other frame, ``detector="fast"``), vidmocap-off (the paper's
+tracker alone, ``detector="off"``), model-alone (benchmarks/anchors_model.py: the
 landmark model on our crop, no fusion), mediapipe (MediaPipe Pose 0.10.21 in a venv of its own,
 benchmarks/anchors_mediapipe.py, made once in --mediapipe-venv, default WORK/venv-mediapipe), lk,
 blender-default, blender-tuned. Default: all of them.
@@ -64,9 +65,9 @@ from core.sample.metrics import normalised_errors, score_2d, score_3d  # noqa: E
 from core.body import JOINT_INDEX, JOINTS  # noqa: E402
 from benchmarks.anchors_mediapipe import SHARED_JOINTS  # noqa: E402
 
-METHODS = ("vidmocap", "vidmocap-off", "model-alone", "mediapipe", "lk", "blender-default",
-           "blender-tuned")
-OURS = ("vidmocap", "vidmocap-off")
+METHODS = ("vidmocap", "vidmocap-fast", "vidmocap-off", "model-alone", "mediapipe", "lk",
+           "blender-default", "blender-tuned")
+OURS = page.OURS
 SCORE_PY = os.path.join(os.path.dirname(REPO), "shared", "bench", "score.py")
 MEMORY_FRAMES = (120, 240, 480)
 
@@ -280,8 +281,8 @@ def measure_speed(cases, methods, work, cpu, venv):
         markers = os.path.join(case.folder, "markers.json")
         for method in methods:
             if method in OURS:
-                detector = "off" if method == "vidmocap-off" else "on"
-                if not detector_flag and detector == "on":
+                detector = page.DETECTOR[method]
+                if not detector_flag and detector != "off":
                     continue
                 flag = ["--detector", detector] if detector_flag else []
                 command = [sys.executable, "-m", "core", "track", case.clip_path, "--markers",
@@ -466,7 +467,7 @@ def main(argv=None):
             print(f"benchmark: memory on {memory_case.name}", file=sys.stderr, flush=True)
             try:
                 memory = measure_memory(memory_case, work, args.cpu,
-                                        "off" if ours_method == "vidmocap-off" else "on")
+                                        page.DETECTOR[ours_method])
             except VidmocapError as err:
                 print(f"benchmark: memory FAILED: {err}", file=sys.stderr, flush=True)
     if not args.skip_speed:

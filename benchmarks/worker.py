@@ -1,10 +1,11 @@
 """One benchmark measurement in its own process, pinned to one CPU (run.py starts it).
 
     python -m benchmarks.worker track CASE_DIR METHOD TRACKS_OUT RESULT_OUT --cpu N [--venv DIR]
-    python -m benchmarks.worker memory CLIP MARKERS FRAMES RESULT_OUT --cpu N [--detector on|off]
+    python -m benchmarks.worker memory CLIP MARKERS FRAMES RESULT_OUT --cpu N
+        [--detector on|fast|off]
 
-``track`` runs METHOD (vidmocap = our tracker with the landmark model, vidmocap-off = the paper's
-tracker alone, model-alone, mediapipe (in the venv DIR), lk, blender-default, blender-tuned) on a
+``track`` runs METHOD (vidmocap = our tracker with the landmark model, vidmocap-fast = the same
+with the model on every other frame, vidmocap-off = the paper's tracker alone, model-alone, mediapipe (in the venv DIR), lk, blender-default, blender-tuned) on a
 case from its frame-one markers, writes the tracks and a JSON result {"frames_tracked", "fps", ...}.
 ``memory`` runs our tracker streaming the first FRAMES frames of CLIP with the real reader and
 reports the process's peak resident memory growth during tracking (Linux VmHWM, reset through
@@ -38,8 +39,9 @@ def _status_kib(field):
 
 
 def detector_tracker(detector):
-    """core.tracks.tracker.track_clip with ``detector`` ("on" / "off") bound; VidmocapError where this
-    branch's tracker has no detector (the paper's tracker alone is then what "off" means)."""
+    """core.tracks.tracker.track_clip with ``detector`` ("on" / "fast" / "off") bound;
+    VidmocapError where this branch's tracker has no detector (the paper's tracker alone is then
+    what "off" means)."""
     import functools
     import inspect
 
@@ -60,9 +62,10 @@ def run_track(case_dir, method, tracks_out, venv=None):
 
     case = load_case(case_dir)
     result = {"method": method, "case": case.name}
-    if method in ("vidmocap", "vidmocap-off", "model-alone", "lk"):
-        if method in ("vidmocap", "vidmocap-off"):
-            tracker = detector_tracker("off" if method == "vidmocap-off" else "on")
+    from benchmarks.page import DETECTOR
+    if method in ("vidmocap", "vidmocap-fast", "vidmocap-off", "model-alone", "lk"):
+        if method in DETECTOR:
+            tracker = detector_tracker(DETECTOR[method])
         elif method == "model-alone":
             from benchmarks.anchors_model import track_model_alone as tracker
         else:
