@@ -18,6 +18,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks import tracker_cases  # noqa: E402
+from core.tracks.options import DETECTORS  # noqa: E402
 
 REAL = ("real-goalkeeper",)
 
@@ -25,7 +26,7 @@ REAL = ("real-goalkeeper",)
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     tracker_cases.add_arguments(parser)
-    parser.add_argument("--detector", choices=("on", "fast", "off"), default="on")
+    parser.add_argument("--detector", choices=DETECTORS, default="on")
     parser.add_argument("--json", help="write the per-clip rows here")
     parser.add_argument("--max-frames", type=int, help="track and score only the first N frames")
     parser.add_argument("--seed", type=int, default=0,

@@ -16,7 +16,7 @@ SHORT = {"vidmocap": "ours on", "vidmocap-fast": "ours fast", "vidmocap-off": "o
          "mediapipe": "MediaPipe", "lk": "LK", "blender-default": "Blender default",
          "blender-tuned": "Blender tuned"}
 OURS = ("vidmocap", "vidmocap-fast", "vidmocap-off")
-# each of our methods' `--detector` setting (core.tracks.tracker.DETECTORS)
+# each of our methods' `--detector` setting (core.tracks.options.DETECTORS)
 DETECTOR = {"vidmocap": "on", "vidmocap-fast": "fast", "vidmocap-off": "off"}
 ANCHORS = ("lk", "blender-default", "blender-tuned")
 NO_16 = ("mediapipe",)  # methods scored on the 14 shared joints only

@@ -5,8 +5,9 @@
         [--detector on|fast|off]
 
 ``track`` runs METHOD (vidmocap = our tracker with the landmark model, vidmocap-fast = the same
-with the model on every other frame, vidmocap-off = the paper's tracker alone, model-alone, mediapipe (in the venv DIR), lk, blender-default, blender-tuned) on a
-case from its frame-one markers, writes the tracks and a JSON result {"frames_tracked", "fps", ...}.
+with the model on every other frame, vidmocap-off = the paper's tracker alone, model-alone,
+mediapipe (in the venv DIR), lk, blender-default, blender-tuned) on a case from its frame-one
+markers, writes the tracks and a JSON result {"frames_tracked", "fps", ...}.
 ``memory`` runs our tracker streaming the first FRAMES frames of CLIP with the real reader and
 reports the process's peak resident memory growth during tracking (Linux VmHWM, reset through
 /proc/self/clear_refs just before tracking) and the tracemalloc peak (Python and numpy memory).
@@ -63,7 +64,7 @@ def run_track(case_dir, method, tracks_out, venv=None):
     case = load_case(case_dir)
     result = {"method": method, "case": case.name}
     from benchmarks.page import DETECTOR
-    if method in ("vidmocap", "vidmocap-fast", "vidmocap-off", "model-alone", "lk"):
+    if method in DETECTOR or method in ("model-alone", "lk"):
         if method in DETECTOR:
             tracker = detector_tracker(DETECTOR[method])
         elif method == "model-alone":

@@ -27,7 +27,7 @@ def _changed_frames(keyed, previous):
 
 
 def _detector(settings):
-    """The tracker's detector setting (core.tracks.tracker.DETECTORS) from the clip's settings."""
+    """The tracker's detector setting (core.tracks.options.DETECTORS) from the clip's settings."""
     if not settings.use_detector:
         return "off"
     return "fast" if settings.fast_tracking else "on"

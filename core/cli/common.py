@@ -10,6 +10,7 @@ import os
 import tempfile
 
 from ..errors import VidmocapError
+from ..tracks.options import DETECTORS
 
 FRAMES_HELP = ("frame range A:B, 1-based and inclusive, either end may be left out (A:, :B); "
                "tracking starts on frame A, so the markers must be marked on frame A "
@@ -156,7 +157,7 @@ def print_summary(command, files, tracks, *, focal_line=None):
 def add_detector_argument(parser):
     """The `--detector on|fast|off` option of track, run and batch
     (core.tracks.tracker.make_run)."""
-    parser.add_argument("--detector", choices=("on", "fast", "off"), default="on",
+    parser.add_argument("--detector", choices=DETECTORS, default="on",
                         help="on: fuse the landmark model, run on every frame, with the paper's "
                              "tracker (needs `python -m core model fetch` once); fast: the model "
                              "on every other frame (about 1.4x faster, a little less accurate on "

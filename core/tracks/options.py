@@ -1,4 +1,5 @@
-"""The paper's tracker's switches (``core.tracks.tracker``): ``TrackerOptions``.
+"""The tracker's settings: which tracker runs (``DETECTORS``) and the paper's tracker's switches
+(``core.tracks.tracker``): ``TrackerOptions``.
 
 Only what a test or a benchmark varies is an option; every other tunable is a named constant
 beside the code that reads it (``tracker.py``'s module constants). Every option is generic
@@ -8,6 +9,11 @@ beside the code that reads it (``tracker.py``'s module constants). Every option 
 from dataclasses import dataclass
 
 from ..errors import VidmocapError
+
+# the detector settings (``core.tracks.tracker.make_run``, `--detector`): "on" the fused tracker
+# with the landmark model on every frame, "fast" the same with the model on every other frame,
+# "off" the paper's tracker alone
+DETECTORS = ("on", "fast", "off")
 
 
 @dataclass

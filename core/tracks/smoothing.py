@@ -14,8 +14,8 @@ the model sees well is good to a pixel or two, a wrist crossing the body is not.
 per joint, Q from Q_STEPS and R from MEASURE_NOISES, by the clip's own evidence, the likelihood
 of the filter's innovations (the prediction-error decomposition):
 
-    log L(Q) = sum_t -1/2 (d log S_t + |y_t|^2 / S_t),   y_t = z_t - H x_(t|t-1),
-                                                          S_t = H P_(t|t-1) H^T + R_t
+    log L(Q, R) = sum_t -1/2 (d log S_t + |y_t|^2 / S_t),   y_t = z_t - H x_(t|t-1),
+                                                             S_t = H P_(t|t-1) H^T + R_t
 
 (d = 2 axes; the first LIKELIHOOD_SKIP frames, where the filter is still settling, do not count).
 The measurement noise R_t is the chosen noise at full confidence, growing as the confidence falls

@@ -54,7 +54,7 @@ from .trunk_rise import RiseLimit
 from .geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
                              to_trunk, trunk_frame, unit)
 from .inputs import run_inputs
-from .options import TrackerOptions
+from .options import DETECTORS, TrackerOptions
 
 HEAD_TOP = JOINT_INDEX["head_top"]
 NECK = JOINT_INDEX["neck"]
@@ -596,9 +596,6 @@ class TrackingRun:
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
 
 
-# the detector settings: "on" the fused tracker with the landmark model on every frame, "fast"
-# the same with the model on every other frame, "off" the paper's tracker alone
-DETECTORS = ("on", "fast", "off")
 _MODELS = {}
 
 
