@@ -603,8 +603,9 @@ def test_frame_one_takes_the_answer_nearest_the_markers(walk_case, monkeypatch):
         model = FirstCropModel(source, truth, shift=(0.3 * torso, 0.0))
         run, tracks = _run(source, read_markers(walk_case.markers_path), model)
         assert model.calls - run.model_runs == 0
-        # from frame 3, the first the model reads after frame one; the fused answers, before
-        # the clip-wide smoothing of ``result`` carries frame one's markers into the next frames
+        # from frame 3 on (the first the model read after frame one when it ran on every other
+        # frame); the fused answers, before the clip-wide smoothing of ``result`` carries frame
+        # one's markers into the next frames
         xy = np.array(run.xy)
         return np.hypot(*(xy[2:, knees] - truth[2:, knees]).transpose(2, 0, 1)) / torso
     # one read: the knees' definitions are learned from the misread answer, and the knees of
