@@ -73,8 +73,11 @@ PLANTED_DEPTH_SIGMA_M_PER_S = 0.3
 # priors
 AXES_SIGMA_S = 0.1
 # The model's depth cue (SolveOptions.model_depth): the scale of its relative depth error
-# (model_depth.group_cue_cost) and its weight against the hand priors' LIMIT_WEIGHT
-MODEL_DEPTH_SIGMA = 0.5
+# (model_depth.group_cue_cost) and its weight against the hand priors' LIMIT_WEIGHT. The scale
+# is the cue's own error: against the true bones of every bench render and made case, c - g has
+# a robust standard deviation (1.4826 x its median absolute value) of 0.21 in our tracker's crops
+# and 0.23 in crops around the true joints
+MODEL_DEPTH_SIGMA = 0.2
 MODEL_DEPTH_WEIGHT = 3.0
 # The bone joining two joints (the pelvis is reached from the chest along the spine).
 BONE_BETWEEN = {frozenset((head, tail)): name for name, head, tail in BONES}
