@@ -52,9 +52,11 @@ LSMR_ITERATIONS = 20
 # limit (core.skeleton.reconstruct.KNEE_HINGE_TWIST, 30 degrees) made soft; tighter and looser
 # scales were no better on the bench (docs/history.md)
 SIGMA_KNEE_HINGE = 0.3
-# the model depth prior's scale (relative depth, d . r / |d|): the cue's own error, as the depth
-# choice's (core.skeleton.reconstruct.MODEL_DEPTH_SIGMA)
-SIGMA_MODEL_DEPTH = 0.2
+# the model depth prior's scale (relative depth, d . r / |d|). Looser than the cue's own error
+# (core.skeleton.reconstruct.MODEL_DEPTH_SIGMA, 0.2): the cue's scatter from frame to frame goes
+# straight into the joints' motion here, and at 0.2 it doubled the acceleration error of slow
+# motions solved from true 2D
+SIGMA_MODEL_DEPTH = 0.5
 # step (m) of the knee hinge's central differences
 HINGE_STEP_M = 1e-6
 # each leg's hinge joints: the hips (the hinge's nominal axis; the leg's own hip is the first
