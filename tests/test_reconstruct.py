@@ -7,7 +7,7 @@ from core.skeleton.camera import CameraSpec
 from core.errors import VidmocapError
 from core.io.formats import Tracks
 from core.sample.metrics import score_3d
-from core.skeleton.reconstruct import SolveOptions, smooth_tracks
+from core.skeleton.reconstruct import SolveOptions, presmooth_tracks
 from core.skeleton.solve import solve
 from core.body import BONES, JOINT_INDEX
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
@@ -162,9 +162,9 @@ def test_smoothing_lets_a_lost_joint_go():
     confidence = np.ones((21, 16))
     xy[10, 3] += 40.0
     confidence[10, 3] = 0.0
-    smooth = smooth_tracks(xy, confidence, 1.5)
+    smooth = presmooth_tracks(xy, confidence, 1.5)
     assert np.abs(smooth - 100.0).max() < 0.05
-    assert np.array_equal(smooth_tracks(xy, confidence, 0.0), xy)
+    assert np.array_equal(presmooth_tracks(xy, confidence, 0.0), xy)
 
 
 @pytest.mark.parametrize("height_m, ok", [(0.5, True), (2.5, True), (0.49, False), (2.51, False),

@@ -110,7 +110,7 @@ class SolveOptions:
     focal_range_px: (min, max) focal lengths searched when the focal is unknown, as multiples of
     the image's larger side; refine_max_evaluations: the refinement's residual evaluations;
     track_sigma_s: Gaussian smoothing (seconds) of the 2D tracks before the first estimate,
-    weighted by confidence (smooth_tracks; 0: none); torso_repair: torso points the tracker
+    weighted by confidence (presmooth_tracks; 0: none); torso_repair: torso points the tracker
     lost (too far from their neighbour, or an upside-down key triangle) predicted from their
     neighbours before everything else (core.skeleton.torso_repair); torso_pose: with clip_depth_choice
     (and p3p_seed), the key triangle's choice over the clip also follows the turn of a rigid
@@ -333,7 +333,7 @@ def _joints_from_key(key, xy, confidence, focal_px, principal_point, lengths, op
     return xyz, total
 
 
-def smooth_tracks(xy, confidence, sigma_frames):
+def presmooth_tracks(xy, confidence, sigma_frames):
     """Tracks xy (F, 16, 2) px smoothed over frames by a Gaussian of ``sigma_frames`` (0: as
     they are), each frame weighted by its confidence (F, 16) in [0, 1], so that a joint the
     tracker lost (low confidence) does not drag its confident neighbours: (F, 16, 2) px."""

@@ -26,7 +26,7 @@ from .calibrate import check_key_triangle
 from .camera import CameraSpec
 from .focal_estimate import estimate_focal
 from .key_triangle import KEY_INDEX
-from .reconstruct import SolveOptions, check_in_front, reconstruct_joints, smooth_tracks
+from .reconstruct import SolveOptions, check_in_front, presmooth_tracks, reconstruct_joints
 from .refine import refine_clip
 from .torso_repair import repair_torso
 from .world_frame import world_frame
@@ -125,7 +125,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
             progress=lambda done, total: report(step, done, total))
     report("bone lengths")
     # the first estimate works on lightly smoothed tracks (the refinement fits the raw ones)
-    smooth_xy = smooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
+    smooth_xy = presmooth_tracks(xy, confidence, options.track_sigma_s * tracks.fps)
     table = table_lengths(height_m)
     cue = model_depth.cue_from_tracks(tracks) if options.model_depth else None
     lengths = (clip_bone_lengths(smooth_xy, confidence, focal_px, principal_point, table,
