@@ -52,6 +52,16 @@ def test_tracks_round_trip(tmp_path, rng):
     assert back.frames.dtype == np.int64
     np.testing.assert_allclose(back.xy, xy, atol=5e-4)  # written to 3 decimals
     np.testing.assert_allclose(back.confidence, conf, atol=5e-5)
+    assert back.point_error is None  # exact points unless the file says otherwise
+
+
+def test_tracks_point_error_round_trip(tmp_path, rng):
+    tracks = Tracks(image_size=(640, 360), fps=30.0, frames=np.arange(1, 4),
+                    xy=rng.uniform(0, 300, (3, 16, 2)), confidence=np.ones((3, 16)),
+                    point_error=0.05)
+    write_tracks(tmp_path / "t.json", tracks)
+    assert json.loads((tmp_path / "t.json").read_text())["point_error"] == 0.05
+    assert read_tracks(tmp_path / "t.json").point_error == 0.05
 
 
 def test_tracks_in_the_benchmark_form_with_gaps(tmp_path):
@@ -174,6 +184,8 @@ def test_bad_tracks_files(tmp_path):
          r"joint 'neck' has 1 confidences for 2 frames"),
         ({"frames": [1, 2], "joints": dict(good, neck={"xy": [[1, "a"], [2, 2]]})},
          r"joint 'neck' has malformed 'xy'"),
+        ({"frames": [1, 2], "joints": good, "point_error": -0.1}, r"'point_error' must be"),
+        ({"frames": [1, 2], "joints": good, "point_error": "5 px"}, r"'point_error' must be"),
     ]
     for data, message in cases:
         with pytest.raises(VidmocapError, match=message):

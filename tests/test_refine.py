@@ -8,7 +8,8 @@ from core.io.formats import Tracks
 from core.sample.metrics import score_3d
 from core.skeleton.reconstruct import SolveOptions
 from core.skeleton.solve import solve
-from core.skeleton.refine import SIGMA_ACCEL_M_PER_S2, ClipProblem, knee_hinge_sine
+from core.skeleton.refine import (SIGMA_ACCEL_M_PER_S2, SIGMA_PX, ClipProblem, knee_hinge_sine,
+                                  point_sigma_px)
 from core.body import BONES, JOINT_INDEX, JOINTS
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
 
@@ -125,3 +126,33 @@ def test_knee_hinge_keeps_noisy_shins_in_their_hinge_plane():
     assert out_of_plane(results[True]) < 0.1
     assert (score_3d(results[True], truth)["mpjpe_mm"]
             < score_3d(results[False], truth)["mpjpe_mm"] - 4.0)
+
+
+def test_point_sigma_px_is_the_stated_share_of_the_torso_never_under_the_floor(rng):
+    """Known answer: a neck-to-pelvis length of 100 px on every frame but two (the median
+    ignores them) and a point error of 0.05 give 5 px; exact tracks and a tiny share keep
+    SIGMA_PX."""
+    xy = rng.uniform(0, 400, (9, 16, 2))
+    xy[:, JOINT_INDEX["pelvis"]] = xy[:, JOINT_INDEX["neck"]] + [0.0, 100.0]
+    xy[:2, JOINT_INDEX["pelvis"]] += [0.0, 300.0]
+    assert point_sigma_px(xy, 0.05) == pytest.approx(5.0)
+    assert point_sigma_px(xy, None) == SIGMA_PX
+    assert point_sigma_px(xy, 0.01) == SIGMA_PX
+
+
+def test_the_points_scale_divides_the_reprojection_residuals():
+    """The same frames 3 px off weigh their reprojection residuals by 1 / sigma_px."""
+    frames = 4
+    xyz = np.zeros((frames, len(JOINTS), 3))
+    xyz[..., 0] = np.linspace(-0.3, 0.3, len(JOINTS))
+    xyz[..., 2] = 3.0
+    xy = 500.0 * xyz[..., :2] / xyz[..., 2:3] + 320.0 + 3.0
+    lengths = {name: 0.3 for name, _h, _t in BONES}
+    lengths["shoulder_width"] = 0.35
+    common = dict(xy=xy, confidence=np.ones((frames, len(JOINTS))), focal_px=500.0,
+                  principal_point=(320.0, 320.0), start_lengths=lengths, height_m=1.75,
+                  free_lengths=False, robust_reprojection=False)
+    plain = ClipProblem(**common)._reprojection(xyz)
+    loose = ClipProblem(**common, sigma_px=6.0)._reprojection(xyz)
+    np.testing.assert_allclose(plain, -3.0 / SIGMA_PX)
+    np.testing.assert_allclose(loose, -0.5)

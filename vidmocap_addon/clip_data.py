@@ -240,9 +240,12 @@ def read_tracks(clip, *, fps=None):
                 conf[i, j] = 0.0 if mute else 1.0
     video_frames = np.asarray(frames, dtype=np.int64) + clip.frame_offset
     presence, model_xyz = model_lookup(clip, frames)
+    # the clip's markers are tracked points (by Track Joints, by hand or by Blender's tracker):
+    # the solve weighs them at the trackers' expected error, as it weighs a tracks.json of ours
     return formats.Tracks(image_size=size, fps=float(fps or clip.fps or 30.0), frames=video_frames,
                           xy=pixels_from_co(co, size), confidence=conf,
-                          model_presence=presence, model_xyz=model_xyz)
+                          model_presence=presence, model_xyz=model_xyz,
+                          point_error=core_module("tracks.options").POINT_ERROR)
 
 
 def model_lookup(clip, frames):

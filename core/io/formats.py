@@ -8,13 +8,18 @@ tracks.json    {"image_size": [W, H], "fps": 30, "frames": [1, ..., N],
                                                          per frame (null: not run there; on a
                                                          frame it skipped, the lower of the
                                                          frames either side)
-                "model_3d": {"units": "m", "joints": {name: [[X, Y, Z] or null, ...]}}}
+                "model_3d": {"units": "m", "joints": {name: [[X, Y, Z] or null, ...]}},
                                                          the model's 3D of our 16 joints per
                                                          frame: hips-centred metres, x right,
                                                          y down, z away from the camera, sides
                                                          as in "joints" (null: no model there;
                                                          on a frame it skipped, halfway between
                                                          the frames either side)
+                optional, written by both trackers:
+                "point_error": e}                        the tracker's expected error of a
+                                                         point, per coordinate, as a share of
+                                                         the torso's image length (neck to
+                                                         pelvis); absent: the points are exact
 skeleton.json  {"frames": [...], "units": "m", "camera": {"focal_px": f, "principal_point": [cx, cy]},
                 "joints": {name: [[X, Y, Z], ...]}}
 
@@ -60,7 +65,9 @@ class Tracks:
     not run; on a frame the fused tracker skipped, the lower of the frames either side);
     model_xyz: (F, 16, 3) float64 or None, the model's 3D of our joints in metres, hips-centred,
     image axes (x right, y down, z away from the camera), NaN where absent (halfway between the
-    frames either side on a frame the fused tracker skipped).
+    frames either side on a frame the fused tracker skipped);
+    point_error: float in [0, 1) or None, the tracker's expected error of a point, per
+    coordinate, as a share of the torso's image length (None: exact points, such as true 2D).
     """
     image_size: tuple
     fps: float
@@ -69,6 +76,7 @@ class Tracks:
     confidence: np.ndarray
     model_presence: np.ndarray = None
     model_xyz: np.ndarray = None
+    point_error: float = None
 
 
 # The largest frame number and image side a file may give (beyond them a number is a mistake,
@@ -264,6 +272,8 @@ def tracks_to_dict(tracks):
         data["model_3d"] = {"units": "m", "joints": {
             name: [None if not np.all(np.isfinite(p)) else np.round(p, 4).tolist()
                    for p in tracks.model_xyz[:, i]] for i, name in enumerate(JOINTS)}}
+    if tracks.point_error is not None:
+        data["point_error"] = round(float(tracks.point_error), 4)
     return data
 
 
@@ -346,8 +356,12 @@ def read_tracks(path):
     if not (_is_number(fps) and fps > 0):
         raise VidmocapError(f"{path}: 'fps' must be a positive number")
     presence, xyz = _model_fields(data, path, n)
+    point_error = data.get("point_error")
+    if point_error is not None and not (_is_number(point_error) and 0 <= point_error < 1):
+        raise VidmocapError(f"{path}: 'point_error' must be a number in [0, 1)")
     return Tracks(image_size=size, fps=float(fps), frames=frames.astype(np.int64), xy=xy,
-                  confidence=conf, model_presence=presence, model_xyz=xyz)
+                  confidence=conf, model_presence=presence, model_xyz=xyz,
+                  point_error=None if point_error is None else float(point_error))
 
 
 def skeleton_to_dict(skeleton):

@@ -2,7 +2,9 @@
 
 Unknowns: every joint on every frame (F x 16 x 3, camera space metres) and, optionally, one
 log-scale per bone (left and right share theirs). Residuals, each divided by its scale:
-- reprojection  sqrt(c) (project(X) - xy) / SIGMA_PX        (c: the track's confidence)
+- reprojection  sqrt(c) (project(X) - xy) / s               (c: the track's confidence; s the
+                points' scale, point_sigma_px: SIGMA_PX, or for tracks that state their
+                expected error, Tracks.point_error, that error if larger)
 - bone length   (|X_head - X_tail| - L_bone) / SIGMA_LENGTH_M  on every frame, for the 15 bones
                 and the key triangle's shoulder-to-shoulder side
 - smooth motion (X[t+1] - 2 X[t] + X[t-1]) / (SIGMA_ACCEL_M_PER_S2 dt^2)  every joint and
@@ -112,6 +114,19 @@ def knee_hinge_residuals(xyz):
     return residual, derivative
 
 
+def point_sigma_px(xy, point_error):
+    """The reprojection's scale (px) for tracks xy (F, 16, 2) px whose points have the expected
+    error ``point_error`` (per coordinate, a share of the torso's image length; None: exact):
+    SIGMA_PX, or that share of the clip's median neck-to-pelvis length if larger. A tracked
+    point several pixels off pulls its joint towards or away from the camera along a bone seen
+    near its full length (dz = sqrt(L^2 - l^2)); at the tracker's own error the model's depth
+    prior and the bones' rigidity can hold it."""
+    if point_error is None:
+        return SIGMA_PX
+    torso = np.linalg.norm(xy[:, JOINT_INDEX["neck"]] - xy[:, JOINT_INDEX["pelvis"]], axis=-1)
+    return max(SIGMA_PX, float(point_error) * float(np.median(torso)))
+
+
 def cauchy_residual(r, scale):
     """sign(r) scale sqrt(log(1 + (r/scale)^2)) of residuals r (N,), and its derivative (N,)."""
     u = r / scale
@@ -127,12 +142,14 @@ class ClipProblem:
     """Residuals and their sparse Jacobian for F frames; see the module docstring.
     robust_reprojection: the Cauchy transform of the reprojection residuals (else plain);
     fps: the clip's frame rate (frames per second); knee_hinge: with the knee-hinge residuals;
+    sigma_px: the reprojection's scale (px, point_sigma_px);
     cue: None or (depth (F, 16) the model's relative depth of the bone ending in each joint,
     already turned to the solved torso (core.skeleton.model_depth.frame_reflection), NaN: none; weight
     (F,); ray (F, 3) unit, the ray to the chest) for the model depth prior."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
-                 free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False, cue=None):
+                 free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False, cue=None,
+                 sigma_px=SIGMA_PX):
         self.robust_reprojection = robust_reprojection
         self.knee_hinge = knee_hinge
         self.cue = None
@@ -145,7 +162,7 @@ class ClipProblem:
         self.accel_sigma_m = SIGMA_ACCEL_M_PER_S2 / fps ** 2
         self.frames = len(xy)
         self.xy = xy
-        self.weight = np.sqrt(np.clip(confidence, 0.0, 1.0)) / SIGMA_PX
+        self.weight = np.sqrt(np.clip(confidence, 0.0, 1.0)) / sigma_px
         self.focal = focal_px
         self.principal_point = np.asarray(principal_point, dtype=np.float64)
         self.start = np.array([start_lengths[n] for n, _h, _t in LINKS])
@@ -236,7 +253,7 @@ class ClipProblem:
         return xyz, lengths
 
     def _reprojection(self, xyz):
-        """Weighted reprojection residuals (F, 16, 2), in units of SIGMA_PX."""
+        """Weighted reprojection residuals (F, 16, 2), in units of the points' scale."""
         # u = f X / Z + c
         return (self.focal * xyz[..., :2] / xyz[..., 2:3] + self.principal_point - self.xy) \
             * self.weight[..., None]
@@ -317,10 +334,11 @@ class ClipProblem:
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
                 free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0,
-                knee_hinge=False, cue=None, progress=None):
+                knee_hinge=False, cue=None, sigma_px=SIGMA_PX, progress=None):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
     ``fps`` frames per second; ``knee_hinge``: with the knee-hinge residuals (SolveOptions.
-    refine_knee_hinge); cue: None or the model depth prior's (depth, weight, ray) (ClipProblem).
+    refine_knee_hinge); cue: None or the model depth prior's (depth, weight, ray) (ClipProblem);
+    sigma_px: the reprojection's scale, px (point_sigma_px).
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
     docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
@@ -332,7 +350,7 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
                           free_lengths, robust_reprojection=robust, fps=fps,
-                          knee_hinge=knee_hinge, cue=cue)
+                          knee_hinge=knee_hinge, cue=cue, sigma_px=sigma_px)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M

@@ -11,7 +11,8 @@ Steps (each addition to the paper can be switched off in
    (core.skeleton.bone_lengths);
 3. the key triangle (eqs 6-11) and every other joint centre to fringe, the near/far choice of
    each bone decided over the whole clip (core.skeleton.reconstruct.reconstruct_joints);
-4. (addition) a least-squares refinement over the clip (core.skeleton.refine), with (addition) a soft
+4. (addition) a least-squares refinement over the clip (core.skeleton.refine), its reprojection
+   at the tracks' own point error where they state one (Tracks.point_error), with (addition) a soft
    knee hinge;
 5. the world frame: Z up, the floor under the feet (core.skeleton.world_frame).
 Output: Skeleton3D, camera space (x right, y down, z forward), metres; extra carries
@@ -27,7 +28,7 @@ from .camera import CameraSpec
 from .focal_estimate import estimate_focal
 from .key_triangle import KEY_INDEX
 from .reconstruct import SolveOptions, check_in_front, presmooth_tracks, reconstruct_joints
-from .refine import refine_clip
+from .refine import point_sigma_px, refine_clip
 from .torso_repair import repair_torso
 from .world_frame import world_frame
 from ..body import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE, check_height
@@ -154,6 +155,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
                                    max_evaluations=options.refine_max_evaluations,
                                    fps=tracks.fps, knee_hinge=options.refine_knee_hinge,
                                    cue=refine_cue,
+                                   sigma_px=point_sigma_px(xy, tracks.point_error),
                                    progress=lambda done, total: report(step, done, total))
         check_in_front(xyz, tracks.frames)
     extra = {"world": world_frame(xyz, height_m=height_m),

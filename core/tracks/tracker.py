@@ -54,7 +54,7 @@ from .trunk_rise import RiseLimit
 from .geometry import (crop_box, from_trunk, interpolate_unreliable, pixels_per_height,
                              to_trunk, trunk_frame, unit)
 from .inputs import run_inputs
-from .options import DETECTORS, TrackerOptions
+from .options import DETECTORS, POINT_ERROR, TrackerOptions
 
 HEAD_TOP = JOINT_INDEX["head_top"]
 NECK = JOINT_INDEX["neck"]
@@ -209,7 +209,8 @@ def stored_precision(tracks):
                   xy=marker_precision(tracks.xy, tracks.image_size),
                   confidence=np.round(tracks.confidence, 4),
                   model_presence=None if presence is None else np.round(presence, 4),
-                  model_xyz=None if model_xyz is None else np.round(model_xyz, 4))
+                  model_xyz=None if model_xyz is None else np.round(model_xyz, 4),
+                  point_error=tracks.point_error)
 
 
 class TrackingRun:
@@ -593,7 +594,8 @@ class TrackingRun:
         xy = interpolate_unreliable(xy, np.array(self.held), np.array(self.keyed),
                                     INTERPOLATE_BELOW, self.options.max_gap)
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
-                      frames=np.array(self.frames, np.int64), xy=xy, confidence=conf)
+                      frames=np.array(self.frames, np.int64), xy=xy, confidence=conf,
+                      point_error=POINT_ERROR)
 
 
 _MODELS = {}

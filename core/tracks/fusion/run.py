@@ -18,6 +18,7 @@ from ..inputs import run_inputs
 from ..landmarks import crop_from_alignment
 from ..landmarks.blazepose import ALIGN_CENTRE, ALIGN_EXTENT
 from ..plan import PARTS, anatomical_length
+from ..options import POINT_ERROR
 from ..smoothing import smooth_tracks
 from . import identity, sides, steps
 from .definitions import JointDefinitions
@@ -646,4 +647,4 @@ class FusedRun:
         return Tracks(image_size=tuple(self.source.size), fps=float(self.source.fps),
                       frames=np.array(self.frames, np.int64), xy=xy, confidence=confidence,
                       model_presence=np.array(self.presence, np.float64),
-                      model_xyz=np.array(self.xyz, np.float64))
+                      model_xyz=np.array(self.xyz, np.float64), point_error=POINT_ERROR)
