@@ -150,3 +150,37 @@ def test_tracks_model_fields_round_trip(tmp_path, rng):
     old = read_tracks(path)
     assert old.model_presence is None and old.model_xyz is None
     assert set(data["joints"]) == set(JOINTS)
+
+
+def test_cue_prior_follows_the_stated_point_error():
+    from core.skeleton.refine import EXACT_2D_CUE, TRACKED_CUE, cue_prior
+    from core.skeleton.reconstruct import MODEL_DEPTH_SIGMA
+    assert cue_prior(None) == EXACT_2D_CUE
+    assert cue_prior(0.044) == TRACKED_CUE
+    # tracked 2D: the cue at its own error, robust from 3 of it; exact 2D: looser
+    assert TRACKED_CUE[0] == MODEL_DEPTH_SIGMA and TRACKED_CUE[1] == 3.0
+    assert EXACT_2D_CUE[0] > TRACKED_CUE[0]
+
+
+def test_tracked_2d_leans_on_the_cue(monkeypatch):
+    """2D off by a tracker's sustained error (0.044 of the torso per coordinate, drifting over
+    about ten frames), stated as the tracks' point error: the depth prior at the cue's own error
+    brings the solve nearer the truth than the exact-2D prior on the same tracks."""
+    from scipy.ndimage import gaussian_filter1d
+    from core.skeleton import refine
+    tracks, truth = _walk_facing()
+    rng = np.random.default_rng(11)
+    torso = float(np.median(np.linalg.norm(tracks.xy[:, JOINT_INDEX["neck"]]
+                                           - tracks.xy[:, JOINT_INDEX["pelvis"]], axis=1)))
+    drift = gaussian_filter1d(rng.normal(0.0, 1.0, tracks.xy.shape), 3.0, axis=0)
+    drift *= 0.044 * torso / drift.std()
+    noisy = Tracks(tracks.image_size, tracks.fps, tracks.frames, tracks.xy + drift,
+                   tracks.confidence, model_presence=np.ones(len(truth)),
+                   model_xyz=_noisy_cue(truth, np.random.default_rng(7)), point_error=0.044)
+    camera = CameraSpec(focal_px=FOCAL)
+    tracked = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
+    monkeypatch.setattr(refine, "TRACKED_CUE", refine.EXACT_2D_CUE)
+    loose = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
+    # measured 132.9 -> 106.7 mm, accel 6.69 -> 6.34 mm
+    assert tracked["mpjpe_mm"] < loose["mpjpe_mm"] - 15.0
+    assert tracked["accel_mm"] < loose["accel_mm"] + 0.5

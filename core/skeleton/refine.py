@@ -18,9 +18,10 @@ log-scale per bone (left and right share theirs). Residuals, each divided by its
                 forward, which its track alone (dz = sqrt(L^2 - l^2)) cannot decide
 - model depth   (optional, ``cue``) the relative depth of each bone along the ray to the chest,
                 d . r / |d|, against the landmark model's (core.skeleton.model_depth), times the square
-                root of the model's presence, / SIGMA_MODEL_DEPTH, through a Cauchy loss (a bone
-                the model got wrong stops pulling): a soft prior; reprojection and bone lengths
-                stay hard
+                root of the model's presence, / cue_sigma, through a Cauchy loss at cue_robust (a
+                bone the model got wrong stops pulling): a soft prior, weighed by the 2D it
+                refines (cue_prior: loose on exact 2D, at the cue's own error on tracked 2D);
+                reprojection and bone lengths stay hard
 The reprojection residuals go through a Cauchy loss (a track beyond a few ROBUST_SCALE, such as
 a joint the tracker lost for some frames, stops pulling) as r -> sign(r) s sqrt(log(1 + (r/s)^2)),
 whose square is the Cauchy rho; the other residuals stay quadratic (the bones stay rigid).
@@ -35,7 +36,8 @@ from scipy.optimize import least_squares
 
 from .bone_lengths import STATURE_REST_FRACTION
 from .depth_choice import hinge_sine
-from .model_depth import CUE_CHILD, CUE_PARENT
+from .model_depth import CUE_CHILD, CUE_PARENT, CUE_SMOOTH_S
+from .reconstruct import MODEL_DEPTH_SIGMA
 from ..body import BONES, JOINT_INDEX, JOINTS
 
 SIGMA_PX = 2.0
@@ -54,11 +56,23 @@ LSMR_ITERATIONS = 20
 # limit (core.skeleton.reconstruct.KNEE_HINGE_TWIST, 30 degrees) made soft; tighter and looser
 # scales were no better on the bench (docs/history.md)
 SIGMA_KNEE_HINGE = 0.3
-# the model depth prior's scale (relative depth, d . r / |d|). Looser than the cue's own error
-# (core.skeleton.reconstruct.MODEL_DEPTH_SIGMA, 0.2): the cue's scatter from frame to frame goes
-# straight into the joints' motion here, and at 0.2 it doubled the acceleration error of slow
-# motions solved from true 2D
+# The model depth prior (relative depth, d . r / |d|): its scale, the scale of its Cauchy loss in
+# units of that scale, and the cue's smoothing over time (seconds), by the 2D it refines.
+# - Exact 2D (tracks that state no point error): looser than the cue's own error, and robust
+#   from one scale on. The 2D decides the depths there, and the cue's scatter from frame to frame
+#   would go straight into the joints' motion: at 0.2 it doubled the acceleration error of slow
+#   motions solved from true 2D.
+# - Tracked 2D (tracks that state their point error): the cue's own error
+#   (core.skeleton.reconstruct.MODEL_DEPTH_SIGMA: 0.22, robustly, against the true bones of every
+#   bench render, from our tracks, however long it is smoothed), robust from 3 of it as the
+#   reprojection is. A tracker's joints are a few per cent of the torso off, and the depths the
+#   geometry makes of them are no surer than the model's: on the bench's renders from our tracks
+#   the solve's joints err by 85 mm along the ray to the body, the model's own by 80 mm. The
+#   cue is smoothed over 0.15 s (a symmetric Gaussian: no delay), so its scatter does not jitter
+#   the motion; its error is the same at any smoothing, it is held over many frames.
 SIGMA_MODEL_DEPTH = 0.5
+EXACT_2D_CUE = (SIGMA_MODEL_DEPTH, 1.0, CUE_SMOOTH_S)
+TRACKED_CUE = (MODEL_DEPTH_SIGMA, 3.0, 0.15)
 # step (m) of the knee hinge's central differences
 HINGE_STEP_M = 1e-6
 # each leg's hinge joints: the hips (the hinge's nominal axis; the leg's own hip is the first
@@ -114,6 +128,12 @@ def knee_hinge_residuals(xyz):
     return residual, derivative
 
 
+def cue_prior(point_error):
+    """(scale, Cauchy scale in units of it, smoothing s) of the model depth prior for tracks
+    with ``point_error`` (Tracks.point_error; None: exact 2D): EXACT_2D_CUE or TRACKED_CUE."""
+    return EXACT_2D_CUE if point_error is None else TRACKED_CUE
+
+
 def point_sigma_px(xy, point_error):
     """The reprojection's scale (px) for tracks xy (F, 16, 2) px whose points have the expected
     error ``point_error`` (per coordinate, a share of the torso's image length; None: exact):
@@ -145,11 +165,12 @@ class ClipProblem:
     sigma_px: the reprojection's scale (px, point_sigma_px);
     cue: None or (depth (F, 16) the model's relative depth of the bone ending in each joint,
     already turned to the solved torso (core.skeleton.model_depth.frame_reflection), NaN: none; weight
-    (F,); ray (F, 3) unit, the ray to the chest) for the model depth prior."""
+    (F,); ray (F, 3) unit, the ray to the chest) for the model depth prior; cue_sigma, cue_robust:
+    that prior's scale and its Cauchy loss's scale in units of it (cue_prior)."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
                  free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False, cue=None,
-                 sigma_px=SIGMA_PX):
+                 sigma_px=SIGMA_PX, cue_sigma=SIGMA_MODEL_DEPTH, cue_robust=1.0):
         self.robust_reprojection = robust_reprojection
         self.knee_hinge = knee_hinge
         self.cue = None
@@ -158,7 +179,8 @@ class ClipProblem:
             c = depth[:, CUE_CHILD]
             # a bone without a cue keeps a zero-weight row (the structure stays one shape)
             scale = np.where(np.isfinite(c), np.sqrt(np.clip(weight, 0.0, 1.0))[:, None], 0.0)
-            self.cue = (np.nan_to_num(c), scale / SIGMA_MODEL_DEPTH, np.asarray(ray))
+            self.cue = (np.nan_to_num(c), scale / cue_sigma, np.asarray(ray))
+        self.cue_robust = cue_robust
         self.accel_sigma_m = SIGMA_ACCEL_M_PER_S2 / fps ** 2
         self.frames = len(xy)
         self.xy = xy
@@ -266,7 +288,7 @@ class ClipProblem:
         norm = np.maximum(np.linalg.norm(bone, axis=2), 1e-9)
         g = np.einsum("fbi,fi->fb", bone, ray) / norm
         raw = (g - target) * scale
-        value, slope = cauchy_residual(raw.ravel(), 1.0)
+        value, slope = cauchy_residual(raw.ravel(), self.cue_robust)
         # d g / d bone = r / |d| - g d / |d|^2
         dg = ray[:, None, :] / norm[..., None] - (g / norm ** 2)[..., None] * bone
         derivative = (slope.reshape(raw.shape) * scale)[..., None] * dg
@@ -334,11 +356,13 @@ class ClipProblem:
 
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
                 free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0,
-                knee_hinge=False, cue=None, sigma_px=SIGMA_PX, progress=None):
+                knee_hinge=False, cue=None, sigma_px=SIGMA_PX, cue_sigma=SIGMA_MODEL_DEPTH,
+                cue_robust=1.0, progress=None):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
     ``fps`` frames per second; ``knee_hinge``: with the knee-hinge residuals (SolveOptions.
-    refine_knee_hinge); cue: None or the model depth prior's (depth, weight, ray) (ClipProblem);
-    sigma_px: the reprojection's scale, px (point_sigma_px).
+    refine_knee_hinge); cue: None or the model depth prior's (depth, weight, ray) (ClipProblem),
+    cue_sigma, cue_robust its scales (cue_prior); sigma_px: the reprojection's scale, px
+    (point_sigma_px).
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
     docstring's), or a scipy.optimize.least_squares loss on every residual ("soft_l1", at
@@ -350,7 +374,8 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     robust = loss == "cauchy reprojection"
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
                           free_lengths, robust_reprojection=robust, fps=fps,
-                          knee_hinge=knee_hinge, cue=cue, sigma_px=sigma_px)
+                          knee_hinge=knee_hinge, cue=cue, sigma_px=sigma_px,
+                          cue_sigma=cue_sigma, cue_robust=cue_robust)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M

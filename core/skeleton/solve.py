@@ -28,7 +28,7 @@ from .camera import CameraSpec
 from .focal_estimate import estimate_focal
 from .key_triangle import KEY_INDEX
 from .reconstruct import SolveOptions, check_in_front, presmooth_tracks, reconstruct_joints
-from .refine import point_sigma_px, refine_clip
+from .refine import cue_prior, point_sigma_px, refine_clip
 from .torso_repair import repair_torso
 from .world_frame import world_frame
 from ..body import BONES, JOINT_INDEX, JOINTS, KEY_TRIANGLE, check_height
@@ -145,16 +145,19 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
         step = "refining over the clip"
         report(step)
         refine_cue = None
+        cue_sigma, cue_robust, cue_smooth_s = cue_prior(tracks.point_error)
         if cue is not None and options.refine_model_depth:
             key = xyz[:, [JOINT_INDEX[j] for j in KEY_TRIANGLE]]
-            refine_cue = (cue.depth * model_depth.frame_reflection(cue.torso, key)[:, None],
+            depth = model_depth.smooth_over_frames(model_depth.relative_depths(tracks.model_xyz),
+                                                   cue_smooth_s * float(tracks.fps))
+            refine_cue = (depth * model_depth.frame_reflection(cue.torso, key)[:, None],
                           cue.weight, key[:, 2] / np.linalg.norm(key[:, 2], axis=1,
                                                                  keepdims=True))
         xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                    height_m=height_m, free_lengths=options.refine_lengths,
                                    max_evaluations=options.refine_max_evaluations,
                                    fps=tracks.fps, knee_hinge=options.refine_knee_hinge,
-                                   cue=refine_cue,
+                                   cue=refine_cue, cue_sigma=cue_sigma, cue_robust=cue_robust,
                                    sigma_px=point_sigma_px(xy, tracks.point_error),
                                    progress=lambda done, total: report(step, done, total))
         check_in_front(xyz, tracks.frames)
