@@ -51,10 +51,16 @@ def cue_from_tracks(tracks):
     model_xyz = getattr(tracks, "model_xyz", None)
     if model_xyz is None:
         return None
-    sigma = CUE_SMOOTH_S * float(tracks.fps)
-    return ModelCue(depth=smooth_over_frames(relative_depths(model_xyz), sigma),
-                    torso=smooth_over_frames(torso_cue(model_xyz), sigma),
+    return ModelCue(depth=smoothed_depths(tracks, CUE_SMOOTH_S),
+                    torso=smooth_over_frames(torso_cue(model_xyz),
+                                             CUE_SMOOTH_S * float(tracks.fps)),
                     weight=cue_weights(getattr(tracks, "model_presence", None), len(model_xyz)))
+
+
+def smoothed_depths(tracks, smooth_s):
+    """The relative_depths (F, 16) of the model's 3D of core.io.formats.Tracks (carrying
+    model_xyz), smoothed over ``smooth_s`` seconds at the clip's frame rate."""
+    return smooth_over_frames(relative_depths(tracks.model_xyz), smooth_s * float(tracks.fps))
 
 
 def smooth_over_frames(values, sigma_frames):

@@ -148,8 +148,7 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
         cue_sigma, cue_robust, cue_smooth_s = cue_prior(tracks.point_error)
         if cue is not None and options.refine_model_depth:
             key = xyz[:, [JOINT_INDEX[j] for j in KEY_TRIANGLE]]
-            depth = model_depth.smooth_over_frames(model_depth.relative_depths(tracks.model_xyz),
-                                                   cue_smooth_s * float(tracks.fps))
+            depth = model_depth.smoothed_depths(tracks, cue_smooth_s)
             refine_cue = (depth * model_depth.frame_reflection(cue.torso, key)[:, None],
                           cue.weight, key[:, 2] / np.linalg.norm(key[:, 2], axis=1,
                                                                  keepdims=True))
