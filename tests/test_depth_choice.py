@@ -354,3 +354,81 @@ def test_ray_sphere_never_takes_a_point_at_the_camera():
     np.testing.assert_allclose(inside[0, :, 2], [0.15, 0.15], atol=1e-12)
     usual = depth_choice.ray_sphere(ray, np.array([[0.0, 0.0, 3.0]]), 0.4)
     np.testing.assert_allclose(usual[0, :, 2], [2.6, 3.4], atol=1e-12)
+
+
+def test_robust_motion_cost_lets_strong_evidence_switch_states():
+    """Two states held 2 m apart: the evidence favours state 0 for 10 frames, then state 1 for
+    20 (5 per frame). Switching costs two steps of 2 m of second difference: at a 0.2 m scale
+    that is 100 + 100 quadratically (dearer than the 50 of evidence lost by staying in state 1
+    throughout) and 9 log(1 + 100 / 9) = 22.4 each through the Cauchy loss at 3 scales."""
+    frames = 30
+    positions = np.zeros((frames, 2, 1, 3))
+    positions[:, 0, 0, 0], positions[:, 1, 0, 0] = 1.0, -1.0
+    unary = np.zeros((frames, 2))
+    unary[:10, 1] = 5.0
+    unary[10:, 0] = 5.0
+    plain, _ = depth_choice.viterbi_second_order(positions, unary, accel_sigma_m=0.2)
+    robust, cost = depth_choice.viterbi_second_order(positions, unary, accel_sigma_m=0.2,
+                                                     robust=3.0)
+    assert plain.tolist() == [1] * frames
+    assert robust.tolist() == [0] * 10 + [1] * 20
+    # the cost is the two switching steps' Cauchy costs
+    assert cost == pytest.approx(2 * 9.0 * np.log1p(100.0 / 9.0), rel=1e-9)
+
+
+def _spinning_readings(frames, gap_rad):
+    """A key triangle turning right round about the vertical at 1 turn a second, 4 m from the
+    camera, read as the geometry reads it: two readings per frame turned by +-a from facing the
+    camera (a the true turn folded into [0, pi]), never closer than ``gap_rad`` to facing it or
+    facing away, as a triangle a few per cent off its proportions is. Returns (true keys (F, 3, 3),
+    readings (F, 2, 3, 3)) camera space m, rows shoulder_l, shoulder_r, chest."""
+    body = np.array([[0.18, 0.0, 0.0], [-0.18, 0.0, 0.0], [0.0, 0.0, -0.15]])
+
+    def turned(angle):
+        # the body frame (x left, y back, z up) turned by ``angle`` about z, in camera space
+        # (x right, y down, z forward): facing the camera at angle 0
+        c, s = np.cos(angle), np.sin(angle)
+        turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        to_camera = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+        return body @ turn.T @ to_camera.T + np.array([0.0, 0.0, 4.0])
+
+    angles = 2.0 * np.pi * np.arange(frames) / 30.0 + 0.3
+    folded = np.clip(np.abs(np.angle(np.exp(1j * angles))), gap_rad, np.pi - gap_rad)
+    truth = np.stack([turned(a) for a in angles])
+    readings = np.stack([[turned(a), turned(-a)] for a in folded])
+    return truth, readings
+
+
+def test_a_spin_is_followed_through_the_readings_gap(monkeypatch):
+    """A body spinning through the point where the key triangle's two readings should meet but,
+    with its proportions off, stay 60 degrees apart: the model's torso cue (the true shoulder
+    line's and facing's relative depths, 0.15 of noise) tells the readings apart on the frames
+    between. With a quadratic turn continuity, crossing the gap costs more than reading the spin
+    as a turn back and forth; with the Cauchy loss the cue decides."""
+    from core.skeleton import key_triangle, model_depth
+    frames = 90
+    truth, readings = _spinning_readings(frames, np.radians(30.0))
+    ray = truth[:, 2] / np.linalg.norm(truth[:, 2], axis=1, keepdims=True)
+    true_torso = np.einsum("fdi,fi->fd", model_depth.torso_directions(
+        truth[:, 0], truth[:, 1], truth[:, 2] + np.array([0.0, 0.3, 0.0])), ray)
+    noisy = true_torso + np.random.default_rng(5).normal(0.0, 0.15, true_torso.shape)
+    cue = model_depth.ModelCue(depth=np.full((frames, 16), np.nan), torso=noisy,
+                               weight=np.ones(frames))
+    # no limb evidence: every confidence 0
+    xy, confidence = np.zeros((frames, 16, 2)), np.zeros((frames, 16))
+
+    def right_share():
+        path = key_triangle.choose_body_turn(readings, np.zeros((frames, 2)), xy, confidence,
+                                             fps=30.0, cue=cue)
+        chosen = readings[np.arange(frames), path]
+        line = chosen[:, 0] - chosen[:, 1]
+        true_line = truth[:, 0] - truth[:, 1]
+        clear = np.abs((true_line * ray).sum(axis=1)) > 0.3 * 0.36
+        return np.mean(np.sign((line * ray).sum(axis=1)[clear])
+                       == np.sign((true_line * ray).sum(axis=1)[clear]))
+
+    assert key_triangle.TURN_ROBUST == 3.0
+    # measured 1.00 and 0.50
+    assert right_share() > 0.95
+    monkeypatch.setattr(key_triangle, "TURN_ROBUST", None)
+    assert right_share() < 0.8

@@ -12,7 +12,7 @@ from core.io.formats import Tracks, read_tracks, write_tracks
 from core.sample.metrics import score_3d
 from core.skeleton.reconstruct import SolveOptions
 from core.skeleton.solve import solve
-from core.body import JOINT_INDEX, JOINTS
+from core.body import BONES, JOINT_INDEX, JOINTS
 from core.sample import look_at_camera, project, walk_motion, world_to_camera
 
 FOCAL = 900.0
@@ -155,11 +155,46 @@ def test_tracks_model_fields_round_trip(tmp_path, rng):
 def test_cue_prior_follows_the_stated_point_error():
     from core.skeleton.refine import EXACT_2D_CUE, TRACKED_CUE, cue_prior
     from core.skeleton.reconstruct import MODEL_DEPTH_SIGMA
+    from core.skeleton.refine import JOINT_DEPTH_SIGMA_M
     assert cue_prior(None) == EXACT_2D_CUE
     assert cue_prior(0.044) == TRACKED_CUE
     # tracked 2D: the cue at its own error, robust from 3 of it; exact 2D: looser
     assert TRACKED_CUE[0] == MODEL_DEPTH_SIGMA and TRACKED_CUE[1] == 3.0
     assert EXACT_2D_CUE[0] > TRACKED_CUE[0]
+    # the joints' depths: tracked 2D only
+    assert TRACKED_CUE[3] == JOINT_DEPTH_SIGMA_M and EXACT_2D_CUE[3] is None
+
+
+def test_joint_depths_known_answer():
+    """The model's depth of each joint behind the pelvis, scaled from its body to the solve's:
+    a model body of 15 bones 0.2 m long each (3 m) scaled to 4.5 m makes a joint 0.2 m behind
+    the pelvis 0.3 m behind; the pelvis is 0, a frame without the model's 3D NaN."""
+    xyz = np.zeros((3, len(JOINTS), 3))
+    # every joint 0.2 m along x from its neighbour towards the pelvis (the tree walked out
+    # from the pelvis); the wrist then turned 0.2 m behind its elbow
+    positions = np.zeros((len(JOINTS), 3))
+    done = {"pelvis"}
+    pending = list(BONES)
+    while pending:
+        for bone in list(pending):
+            _name, head, tail = bone
+            if head in done or tail in done:
+                known, new = (head, tail) if head in done else (tail, head)
+                positions[JOINT_INDEX[new]] = positions[JOINT_INDEX[known]] + [0.2, 0.0, 0.0]
+                done.add(new)
+                pending.remove(bone)
+    positions[JOINT_INDEX["wrist_l"], 2] = 0.2
+    positions[JOINT_INDEX["wrist_l"], 0] -= 0.2
+    xyz[:] = positions
+    xyz[2] = np.nan
+    tracks = Tracks((640, 360), 30.0, np.arange(1, 4), np.zeros((3, 16, 2)), np.ones((3, 16)),
+                    model_presence=np.ones(3), model_xyz=xyz)
+    assert model_depth.model_body_size_m(xyz) == pytest.approx(3.0)
+    behind = model_depth.joint_depths(tracks, 0.0, 4.5)
+    assert behind[0, JOINT_INDEX["wrist_l"]] == pytest.approx(0.3)
+    assert behind[1, JOINT_INDEX["pelvis"]] == 0.0
+    assert np.isnan(behind[2]).all()
+
 
 
 def test_tracked_2d_leans_on_the_cue(monkeypatch):
@@ -181,6 +216,30 @@ def test_tracked_2d_leans_on_the_cue(monkeypatch):
     tracked = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
     monkeypatch.setattr(refine, "TRACKED_CUE", refine.EXACT_2D_CUE)
     loose = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
-    # measured 132.9 -> 106.7 mm, accel 6.69 -> 6.34 mm
+    # measured 134.6 -> 64.8 mm, accel 6.90 -> 6.12 mm (the joints' depths included)
     assert tracked["mpjpe_mm"] < loose["mpjpe_mm"] - 15.0
     assert tracked["accel_mm"] < loose["accel_mm"] + 0.5
+
+
+def test_tracked_2d_takes_the_model_joint_depths(monkeypatch):
+    """The same tracked walk as above: the model's depths of the joints behind the pelvis (its
+    3D, scaled to the solve's body) as a prior of their own bring the solve nearer the truth
+    than the bones' relative depths alone."""
+    from scipy.ndimage import gaussian_filter1d
+    from core.skeleton import refine
+    tracks, truth = _walk_facing()
+    rng = np.random.default_rng(11)
+    torso = float(np.median(np.linalg.norm(tracks.xy[:, JOINT_INDEX["neck"]]
+                                           - tracks.xy[:, JOINT_INDEX["pelvis"]], axis=1)))
+    drift = gaussian_filter1d(rng.normal(0.0, 1.0, tracks.xy.shape), 3.0, axis=0)
+    drift *= 0.044 * torso / drift.std()
+    noisy = Tracks(tracks.image_size, tracks.fps, tracks.frames, tracks.xy + drift,
+                   tracks.confidence, model_presence=np.ones(len(truth)),
+                   model_xyz=_noisy_cue(truth, np.random.default_rng(7)), point_error=0.044)
+    camera = CameraSpec(focal_px=FOCAL)
+    joints = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
+    monkeypatch.setattr(refine, "TRACKED_CUE", refine.TRACKED_CUE[:3] + (None,))
+    bones = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
+    # measured 103.8 -> 64.8 mm, accel 6.45 -> 6.12 mm
+    assert joints["mpjpe_mm"] < bones["mpjpe_mm"] - 25.0
+    assert joints["accel_mm"] < bones["accel_mm"] + 0.3

@@ -17,13 +17,14 @@ FOCAL = 900.0
 CENTRE = (479.5, 269.5)
 
 
-def _problem(frames, fps, rng, free_lengths=False, knee_hinge=False, cue=None):
+def _problem(frames, fps, rng, free_lengths=False, knee_hinge=False, cue=None, joint_cue=None):
     """A problem over ``frames`` frames whose joints sit 4-6 m in front of the camera."""
     xy = rng.uniform(100.0, 800.0, (frames, len(JOINTS), 2))
     lengths = {name: 0.3 for name, _h, _t in BONES}
     lengths["shoulder_width"] = 0.35
     problem = ClipProblem(xy, np.ones((frames, len(JOINTS))), FOCAL, CENTRE, lengths, 1.75,
-                          free_lengths, fps=fps, knee_hinge=knee_hinge, cue=cue)
+                          free_lengths, fps=fps, knee_hinge=knee_hinge, cue=cue,
+                          joint_cue=joint_cue)
     return problem
 
 
@@ -86,6 +87,32 @@ def test_model_depth_prior_jacobian_matches_finite_differences():
                        cue=(depth, rng.uniform(0.5, 1.0, frames), ray))
     assert problem.n_cue == frames * len(BONES)
     _assert_jacobian_matches(problem, frames, rng)
+
+
+def test_joint_depth_prior_residuals_and_jacobian():
+    """The joint depth prior's rows: each joint's depth behind the pelvis along the ray against
+    the model's, / its scale, through the Cauchy loss (known answer on one joint), and the
+    Jacobian against central differences as above (one joint without a depth)."""
+    from core.skeleton.refine import JOINT_DEPTH_ROBUST, cauchy_residual
+    rng = np.random.default_rng(6)
+    frames = 4
+    depth = rng.uniform(-0.9, 0.9, (frames, len(JOINTS)))
+    behind = rng.uniform(-0.4, 0.4, (frames, len(JOINTS)))
+    behind[:, JOINT_INDEX["ankle_r"]] = np.nan
+    ray = rng.normal(0.0, 0.1, (frames, 3)) + [0.0, 0.0, 1.0]
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    weight = rng.uniform(0.5, 1.0, frames)
+    problem = _problem(frames, 30.0, rng, free_lengths=True, knee_hinge=True,
+                       cue=(depth, weight, ray), joint_cue=(behind, 0.1))
+    _assert_jacobian_matches(problem, frames, rng)
+    xyz = rng.normal(0.0, 0.4, (frames, len(JOINTS), 3)) + [0.0, 0.0, 5.0]
+    value, _slope = problem._joint_terms(xyz)
+    wrist, pelvis = JOINT_INDEX["wrist_l"], JOINT_INDEX["pelvis"]
+    raw = ((xyz[1, wrist] - xyz[1, pelvis]) @ ray[1] - behind[1, wrist]) * np.sqrt(weight[1]) / 0.1
+    assert value[1, wrist] == pytest.approx(cauchy_residual(np.array([raw]),
+                                                            JOINT_DEPTH_ROBUST)[0][0], rel=1e-12)
+    # the pelvis (the origin) and a joint without the model's depth pull nothing
+    assert np.all(value[:, pelvis] == 0.0) and np.all(value[:, JOINT_INDEX["ankle_r"]] == 0.0)
 
 
 def test_knee_hinge_sine_is_the_shins_angle_out_of_the_hinge_plane():

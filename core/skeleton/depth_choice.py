@@ -90,7 +90,8 @@ def group_states(rays, anchors, chain, lengths, *, in_plane=False):
     return out, shortfall
 
 
-def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None, step_cost=None):
+def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None, step_cost=None,
+                         robust=None):
     """The least-cost path of states over frames.
 
     positions (F, S, K, 3) m; unary (F, S) costs; origin (F, 3) or None: positions are taken
@@ -99,16 +100,24 @@ def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None, step_c
     [t, a, b] (row 0 unused).
     Path cost: sum of unary + sum_t |X_t - 2 X_(t-1) + X_(t-2)|^2 / accel_sigma_m^2 over the
     group's joints, + the same for first differences at the first step, + the step costs.
+    robust: None, or the scale k (in units of accel_sigma_m) of a Cauchy loss on each step's
+    motion cost s: k^2 log(1 + s / k^2) in place of s (quadratic well under k scales, growing
+    only logarithmically beyond).
     Returns ((F,) int states, float cost of that path).
     """
     frames, count = unary.shape
     rel = positions if origin is None else positions - origin[:, None, None, :]
+
+    def motion(cost):
+        # the Cauchy loss k^2 log(1 + s / k^2) of the motion costs s, or s itself
+        return cost if robust is None else robust ** 2 * np.log1p(cost / robust ** 2)
+
     if frames == 1:
         return np.array([int(np.argmin(unary[0]))]), float(np.min(unary[0]))
     # pair state (a, b) = (state at t-1, state at t); cost[a, b] of the best path ending there
     step = rel[1][None, :] - rel[0][:, None]  # (S_prev, S, K, 3)
-    cost = unary[0][:, None] + unary[1][None, :] + (step ** 2).sum(axis=(2, 3)) / (
-        4.0 * accel_sigma_m ** 2)
+    cost = unary[0][:, None] + unary[1][None, :] + motion((step ** 2).sum(axis=(2, 3)) / (
+        4.0 * accel_sigma_m ** 2))
     if step_cost is not None:
         cost = cost + step_cost[1]
     back = np.zeros((frames, count, count), dtype=np.int64)
@@ -116,7 +125,8 @@ def viterbi_second_order(positions, unary, *, accel_sigma_m, origin=None, step_c
         # acceleration for (c, a, b): X_t[b] - 2 X_(t-1)[a] + X_(t-2)[c]
         acc = (rel[t][None, None, :] - 2.0 * rel[t - 1][None, :, None]
                + rel[t - 2][:, None, None])
-        total = cost[:, :, None] + (acc ** 2).sum(axis=(3, 4)) / accel_sigma_m ** 2  # (c, a, b)
+        # (c, a, b)
+        total = cost[:, :, None] + motion((acc ** 2).sum(axis=(3, 4)) / accel_sigma_m ** 2)
         back[t] = np.argmin(total, axis=0)
         cost = np.min(total, axis=0) + unary[t][None, :]
         if step_cost is not None:

@@ -33,6 +33,14 @@ TURN_SMOOTH_S = 2.0 / 30.0
 UPRIGHT_WEIGHT = 2.0
 FACING_WEIGHT = 10.0
 TURN_SIGMA_RAD_PER_S2 = 90.0
+# The turn's second difference goes through a Cauchy loss from this many of its scales on (as the
+# refinement's reprojection does). A body turning right round passes between the key triangle's
+# two readings (towards or away from the camera on the shoulder side) where it faces the camera
+# or faces away. There the two readings meet only if the triangle's proportions are exact; with
+# the clip's proportions a few per cent off they stay tens of degrees apart. A quadratic cost
+# then makes the crossing dearer than reading the spin as a turn back and forth, whatever the
+# limbs' bends and the model's torso say. A bounded crossing lets them decide.
+TURN_ROBUST = 3.0
 # with the torso's axes (core.skeleton.torso_pose): the weight of a key-triangle pose turned away from
 # them, per unit of 1 - cos of the angle between the two (a pose turned 180 degrees costs 20)
 TORSO_WEIGHT = 10.0
@@ -169,7 +177,7 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None, cue=N
     Viterbi (core.skeleton.depth_choice) with, per candidate, an upright body (UPRIGHT_WEIGHT), the
     limbs' 2D bends (limb_facing_cost, FACING_WEIGHT) and, with ``torso_axes`` (F, 3, 3), the
     turn away from them (TORSO_WEIGHT); between frames the second difference of the body's
-    axes (TURN_SIGMA_RAD_PER_S2 at ``fps`` frames per second). xy (F, 16, 2) px, confidence
+    axes (TURN_SIGMA_RAD_PER_S2 at ``fps`` frames per second, robust from TURN_ROBUST of it). xy (F, 16, 2) px, confidence
     (F, 16); cue: None or a core.skeleton.model_depth.ModelCue, whose torso cue costs each candidate
     (core.skeleton.model_depth.torso_cue_cost, TORSO_CUE_WEIGHT).
     """
@@ -192,7 +200,8 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None, cue=N
     # depth jitters by tens of centimetres from frame to frame, its turn much less; a turn's
     # angular acceleration a over one frame of dt = 1 / fps turns the axes by a dt^2
     path, _cost = depth_choice.viterbi_second_order(axes, unary,
-                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2)
+                                                    accel_sigma_m=TURN_SIGMA_RAD_PER_S2 / fps ** 2,
+                                                    robust=TURN_ROBUST)
     return path
 
 

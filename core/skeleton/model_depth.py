@@ -12,6 +12,10 @@ along that ray,
 compared with the solve's d . r / |d| (d the solved bone, r the unit ray to the chest). A
 rotation about the ray does not change either.
 
+On tracked 2D the refinement also takes the model's depth of each joint behind the pelvis, in
+metres once the model's body is scaled to the solve's (``joint_depths``): where the geometry
+leaves a joint's depth loose, the two estimates err about alike and independently.
+
 A faceless figure is sometimes read from behind: the model then returns the body reflected in
 depth (c -> -c for every bone), with or without its sides swapped. Which reading a frame holds
 is decided by the torso the geometry already solved (``frame_reflection``).
@@ -172,3 +176,24 @@ def group_cue_cost(states, chain, anchors, cue, ray, *, sigma):
         term = np.log1p(((g - np.nan_to_num(c)[:, None]) / sigma) ** 2)
         cost += np.where(np.isfinite(c)[:, None], term, 0.0)
     return cost
+
+
+def model_body_size_m(model_xyz):
+    """The model's body size: the median over frames of its 15 bones' summed length, m (NaN
+    where no frame has them all). model_xyz (F, 16, 3) m."""
+    xyz = np.asarray(model_xyz, dtype=np.float64)
+    total = sum(np.linalg.norm(xyz[:, JOINT_INDEX[tail]] - xyz[:, JOINT_INDEX[head]], axis=1)
+                for _name, head, tail in BONES)
+    total = total[np.isfinite(total)]
+    return float(np.median(total)) if total.size else float("nan")
+
+
+def joint_depths(tracks, smooth_s, body_size_m):
+    """The model's depth of each joint behind the pelvis along its z, scaled from the model's
+    body to one of ``body_size_m`` (the summed length of the 15 bones, m) and smoothed over
+    ``smooth_s`` seconds at the clip's frame rate: (F, 16) m, 0 at the pelvis, NaN where the
+    model's 3D is absent. tracks: core.io.formats.Tracks carrying model_xyz."""
+    xyz = np.asarray(tracks.model_xyz, dtype=np.float64)
+    behind = xyz[..., 2] - xyz[:, JOINT_INDEX["pelvis"], None, 2]
+    scale = body_size_m / model_body_size_m(xyz)
+    return smooth_over_frames(behind * scale, smooth_s * float(tracks.fps))

@@ -117,8 +117,9 @@ class SolveOptions:
     torso fitted to all seven torso points (core.skeleton.torso_pose); model_depth: where the tracks
     carry the landmark model's 3D (Tracks.model_xyz), its relative depth of each bone is a
     likelihood in the depth choice (core.skeleton.model_depth; tracks without it solve as without this);
-    refine_model_depth: with model_depth, the same cue as a soft prior in the refinement
-    (core.skeleton.refine, SIGMA_MODEL_DEPTH).
+    refine_model_depth: with model_depth, the same cue as a soft prior in the refinement, and on
+    tracked 2D the model's depth of each joint behind the pelvis (core.skeleton.refine,
+    cue_prior).
     """
     p3p_seed: bool = True
     clip_lengths: bool = True

@@ -22,6 +22,10 @@ log-scale per bone (left and right share theirs). Residuals, each divided by its
                 bone the model got wrong stops pulling): a soft prior, weighed by the 2D it
                 refines (cue_prior: loose on exact 2D, at the cue's own error on tracked 2D);
                 reprojection and bone lengths stay hard
+- joint depth   (optional, ``joint_cue``, tracked 2D only: cue_prior) each joint's depth behind
+                the pelvis along the same ray, (X_j - X_pelvis) . r, against the model's in metres
+                (core.skeleton.model_depth.joint_depths), times the square root of its presence,
+                / JOINT_DEPTH_SIGMA_M, through a Cauchy loss at JOINT_DEPTH_ROBUST
 The reprojection residuals go through a Cauchy loss (a track beyond a few ROBUST_SCALE, such as
 a joint the tracker lost for some frames, stops pulling) as r -> sign(r) s sqrt(log(1 + (r/s)^2)),
 whose square is the Cauchy rho; the other residuals stay quadratic (the bones stay rigid).
@@ -70,9 +74,16 @@ SIGMA_KNEE_HINGE = 0.3
 #   the solve's joints err by 85 mm along the ray to the body, the model's own by 80 mm. The
 #   cue is smoothed over 0.15 s (a symmetric Gaussian: no delay), so its scatter does not jitter
 #   the motion; its error is the same at any smoothing, it is held over many frames.
+# - The joint depth prior (m), tracked 2D only: the model's depth of each joint behind the
+#   pelvis at its own error (against the true joints of the bench's renders from our tracks,
+#   about 80 mm on average, the solve's own about 85 mm along the ray), robust from 3 of it.
+#   On exact 2D the geometry's depths are much better than the model's (there it cost 3 mm).
 SIGMA_MODEL_DEPTH = 0.5
-EXACT_2D_CUE = (SIGMA_MODEL_DEPTH, 1.0, CUE_SMOOTH_S)
-TRACKED_CUE = (MODEL_DEPTH_SIGMA, 3.0, 0.15)
+JOINT_DEPTH_SIGMA_M = 0.1
+JOINT_DEPTH_ROBUST = 3.0
+# (bone prior's scale, its Cauchy scale in units of it, smoothing s, joint prior's scale m or None)
+EXACT_2D_CUE = (SIGMA_MODEL_DEPTH, 1.0, CUE_SMOOTH_S, None)
+TRACKED_CUE = (MODEL_DEPTH_SIGMA, 3.0, 0.15, JOINT_DEPTH_SIGMA_M)
 # step (m) of the knee hinge's central differences
 HINGE_STEP_M = 1e-6
 # each leg's hinge joints: the hips (the hinge's nominal axis; the leg's own hip is the first
@@ -129,8 +140,9 @@ def knee_hinge_residuals(xyz):
 
 
 def cue_prior(point_error):
-    """(scale, Cauchy scale in units of it, smoothing s) of the model depth prior for tracks
-    with ``point_error`` (Tracks.point_error; None: exact 2D): EXACT_2D_CUE or TRACKED_CUE."""
+    """(scale, Cauchy scale in units of it, smoothing s, joint depth scale m or None: no joint
+    prior) of the model depth priors for tracks with ``point_error`` (Tracks.point_error; None:
+    exact 2D): EXACT_2D_CUE or TRACKED_CUE."""
     return EXACT_2D_CUE if point_error is None else TRACKED_CUE
 
 
@@ -166,20 +178,32 @@ class ClipProblem:
     cue: None or (depth (F, 16) the model's relative depth of the bone ending in each joint,
     already turned to the solved torso (core.skeleton.model_depth.frame_reflection), NaN: none; weight
     (F,); ray (F, 3) unit, the ray to the chest) for the model depth prior; cue_sigma, cue_robust:
-    that prior's scale and its Cauchy loss's scale in units of it (cue_prior)."""
+    that prior's scale and its Cauchy loss's scale in units of it (cue_prior); joint_cue: None
+    or (behind (F, 16) m, the model's depth of each joint behind the pelvis, already turned to
+    the solved torso, NaN: none; scale m, JOINT_DEPTH_SIGMA_M) for the joint depth prior, with
+    the cue's weight and ray (it needs ``cue``)."""
 
     def __init__(self, xy, confidence, focal_px, principal_point, start_lengths, height_m,
                  free_lengths, robust_reprojection=True, fps=30.0, knee_hinge=False, cue=None,
-                 sigma_px=SIGMA_PX, cue_sigma=SIGMA_MODEL_DEPTH, cue_robust=1.0):
+                 sigma_px=SIGMA_PX, cue_sigma=SIGMA_MODEL_DEPTH, cue_robust=1.0, joint_cue=None):
         self.robust_reprojection = robust_reprojection
         self.knee_hinge = knee_hinge
         self.cue = None
+        self.joint_cue = None
         if cue is not None:
             depth, weight, ray = cue
             c = depth[:, CUE_CHILD]
+            presence = np.sqrt(np.clip(weight, 0.0, 1.0))[:, None]
             # a bone without a cue keeps a zero-weight row (the structure stays one shape)
-            scale = np.where(np.isfinite(c), np.sqrt(np.clip(weight, 0.0, 1.0))[:, None], 0.0)
+            scale = np.where(np.isfinite(c), presence, 0.0)
             self.cue = (np.nan_to_num(c), scale / cue_sigma, np.asarray(ray))
+            if joint_cue is not None:
+                behind, joint_sigma_m = joint_cue
+                joint_scale = np.where(np.isfinite(behind), presence, 0.0)
+                # the pelvis is the origin: its row stays, at zero weight
+                joint_scale[:, JOINT_INDEX["pelvis"]] = 0.0
+                self.joint_cue = (np.nan_to_num(behind), joint_scale / joint_sigma_m,
+                                  np.asarray(ray))
         self.cue_robust = cue_robust
         self.accel_sigma_m = SIGMA_ACCEL_M_PER_S2 / fps ** 2
         self.frames = len(xy)
@@ -255,6 +279,15 @@ class ClipProblem:
                     cols.append(self.point_index(tb_cue[:, 0], joints[tb_cue[:, 1]], c))
             self.n_cue = f * n_b
             start += self.n_cue
+        if self.joint_cue is not None:
+            # row (t, j) depends on the xyz of joint j and of the pelvis on frame t
+            tj = np.stack(np.meshgrid(t, np.arange(j_count), indexing="ij"), -1).reshape(-1, 2)
+            joint_rows = start + tj[:, 0] * j_count + tj[:, 1]
+            for joints in (tj[:, 1], np.full(len(tj), JOINT_INDEX["pelvis"])):
+                for c in range(3):
+                    rows.append(joint_rows)
+                    cols.append(self.point_index(tj[:, 0], joints, c))
+            start += f * j_count
         self.n_rows = start
         if self.free_lengths:
             u = len(_UNIQUE)
@@ -294,6 +327,16 @@ class ClipProblem:
         derivative = (slope.reshape(raw.shape) * scale)[..., None] * dg
         return value.reshape(raw.shape), derivative
 
+    def _joint_terms(self, xyz):
+        """The joint depth prior: Cauchy residuals (F, 16) and their derivatives (F, 16, 3) with
+        respect to the joint (the pelvis's are their negatives)."""
+        target, scale, ray = self.joint_cue
+        # (X_j - X_pelvis) . r, linear in both joints
+        behind = np.einsum("fji,fi->fj", xyz - xyz[:, JOINT_INDEX["pelvis"], None], ray)
+        value, slope = cauchy_residual(((behind - target) * scale).ravel(), JOINT_DEPTH_ROBUST)
+        derivative = (slope.reshape(scale.shape) * scale)[..., None] * ray[:, None, :]
+        return value.reshape(scale.shape), derivative
+
     def residuals(self, params):
         xyz, lengths = self.unpack(params)
         reproj = self._reprojection(xyz)
@@ -308,6 +351,8 @@ class ClipProblem:
             parts.append(knee_hinge_residuals(xyz)[0].ravel())
         if self.cue is not None:
             parts.append(self._cue_terms(xyz)[0].ravel())
+        if self.joint_cue is not None:
+            parts.append(self._joint_terms(xyz)[0].ravel())
         if self.free_lengths:
             log_scale = params[self.n_points:]
             stature = (STATURE_WEIGHT * lengths).sum() + STATURE_REST_FRACTION * self.height
@@ -344,6 +389,10 @@ class ClipProblem:
             derivative = self._cue_terms(xyz)[1].reshape(-1, 3)
             values += [derivative[:, 0], derivative[:, 1], derivative[:, 2],
                        -derivative[:, 0], -derivative[:, 1], -derivative[:, 2]]
+        if self.joint_cue is not None:
+            derivative = self._joint_terms(xyz)[1].reshape(-1, 3)
+            values += [derivative[:, 0], derivative[:, 1], derivative[:, 2],
+                       -derivative[:, 0], -derivative[:, 1], -derivative[:, 2]]
         if self.free_lengths:
             values.append(np.full(len(_UNIQUE), 1.0 / SIGMA_PROPORTION))
             # d stature / d log_scale_u = sum over bones of u of weight * length
@@ -357,11 +406,12 @@ class ClipProblem:
 def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, height_m,
                 free_lengths=True, max_evaluations=30, loss="cauchy reprojection", fps=30.0,
                 knee_hinge=False, cue=None, sigma_px=SIGMA_PX, cue_sigma=SIGMA_MODEL_DEPTH,
-                cue_robust=1.0, progress=None):
+                cue_robust=1.0, joint_cue=None, progress=None):
     """Refine joints (F, 16, 3) m against tracks xy (F, 16, 2) px with confidence (F, 16), at
     ``fps`` frames per second; ``knee_hinge``: with the knee-hinge residuals (SolveOptions.
     refine_knee_hinge); cue: None or the model depth prior's (depth, weight, ray) (ClipProblem),
-    cue_sigma, cue_robust its scales (cue_prior); sigma_px: the reprojection's scale, px
+    cue_sigma, cue_robust its scales (cue_prior); joint_cue: None or the joint depth prior's
+    (behind, scale) (ClipProblem; with ``cue``); sigma_px: the reprojection's scale, px
     (point_sigma_px).
 
     lengths: {bone: m}, the starting bone lengths; loss: "cauchy reprojection" (the module
@@ -375,7 +425,7 @@ def refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths, *, heig
     problem = ClipProblem(xy, confidence, focal_px, principal_point, lengths, height_m,
                           free_lengths, robust_reprojection=robust, fps=fps,
                           knee_hinge=knee_hinge, cue=cue, sigma_px=sigma_px,
-                          cue_sigma=cue_sigma, cue_robust=cue_robust)
+                          cue_sigma=cue_sigma, cue_robust=cue_robust, joint_cue=joint_cue)
     start = np.concatenate([xyz.ravel(), np.zeros(problem.n_params - problem.n_points)])
     lower = np.full(problem.n_params, -np.inf)
     lower[2:problem.n_points:3] = MIN_DEPTH_M

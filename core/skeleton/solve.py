@@ -13,7 +13,8 @@ Steps (each addition to the paper can be switched off in
    each bone decided over the whole clip (core.skeleton.reconstruct.reconstruct_joints);
 4. (addition) a least-squares refinement over the clip (core.skeleton.refine), its reprojection
    at the tracks' own point error where they state one (Tracks.point_error), with (addition) a soft
-   knee hinge;
+   knee hinge and, where the tracks carry the landmark model's 3D, its bones' relative depths
+   and (tracked 2D) its joints' depths behind the pelvis as soft priors;
 5. the world frame: Z up, the floor under the feet (core.skeleton.world_frame).
 Output: Skeleton3D, camera space (x right, y down, z forward), metres; extra carries
 "world", "bone_lengths" and "focal" (how the focal length was obtained).
@@ -144,19 +145,24 @@ def solve(tracks, *, camera=None, height_m=1.75, options=None, progress=None):
     if options.refine:
         step = "refining over the clip"
         report(step)
-        refine_cue = None
-        cue_sigma, cue_robust, cue_smooth_s = cue_prior(tracks.point_error)
+        refine_cue = joint_cue = None
+        cue_sigma, cue_robust, cue_smooth_s, joint_sigma_m = cue_prior(tracks.point_error)
         if cue is not None and options.refine_model_depth:
             key = xyz[:, [JOINT_INDEX[j] for j in KEY_TRIANGLE]]
+            reflection = model_depth.frame_reflection(cue.torso, key)[:, None]
             depth = model_depth.smoothed_depths(tracks, cue_smooth_s)
-            refine_cue = (depth * model_depth.frame_reflection(cue.torso, key)[:, None],
-                          cue.weight, key[:, 2] / np.linalg.norm(key[:, 2], axis=1,
-                                                                 keepdims=True))
+            refine_cue = (depth * reflection, cue.weight,
+                          key[:, 2] / np.linalg.norm(key[:, 2], axis=1, keepdims=True))
+            if joint_sigma_m is not None:
+                body_m = sum(lengths[name] for name, _h, _t in BONES)
+                joint_cue = (model_depth.joint_depths(tracks, cue_smooth_s, body_m) * reflection,
+                             joint_sigma_m)
         xyz, lengths = refine_clip(xyz, xy, confidence, focal_px, principal_point, lengths,
                                    height_m=height_m, free_lengths=options.refine_lengths,
                                    max_evaluations=options.refine_max_evaluations,
                                    fps=tracks.fps, knee_hinge=options.refine_knee_hinge,
                                    cue=refine_cue, cue_sigma=cue_sigma, cue_robust=cue_robust,
+                                   joint_cue=joint_cue,
                                    sigma_px=point_sigma_px(xy, tracks.point_error),
                                    progress=lambda done, total: report(step, done, total))
         check_in_front(xyz, tracks.frames)
