@@ -197,12 +197,11 @@ def test_joint_depths_known_answer():
 
 
 
-def test_tracked_2d_leans_on_the_cue(monkeypatch):
-    """2D off by a tracker's sustained error (0.044 of the torso per coordinate, drifting over
-    about ten frames), stated as the tracks' point error: the depth prior at the cue's own error
-    brings the solve nearer the truth than the exact-2D prior on the same tracks."""
+def _drifted_walk():
+    """The facing walk's tracks off by a tracker's sustained error (0.044 of the torso per
+    coordinate, drifting over about ten frames), stated as their point error, with the noisy
+    cue: (Tracks, (F, 16, 3) true camera-space joints m)."""
     from scipy.ndimage import gaussian_filter1d
-    from core.skeleton import refine
     tracks, truth = _walk_facing()
     rng = np.random.default_rng(11)
     torso = float(np.median(np.linalg.norm(tracks.xy[:, JOINT_INDEX["neck"]]
@@ -212,6 +211,15 @@ def test_tracked_2d_leans_on_the_cue(monkeypatch):
     noisy = Tracks(tracks.image_size, tracks.fps, tracks.frames, tracks.xy + drift,
                    tracks.confidence, model_presence=np.ones(len(truth)),
                    model_xyz=_noisy_cue(truth, np.random.default_rng(7)), point_error=0.044)
+    return noisy, truth
+
+
+def test_tracked_2d_leans_on_the_cue(monkeypatch):
+    """2D off by a tracker's sustained error (0.044 of the torso per coordinate, drifting over
+    about ten frames), stated as the tracks' point error: the depth prior at the cue's own error
+    brings the solve nearer the truth than the exact-2D prior on the same tracks."""
+    from core.skeleton import refine
+    noisy, truth = _drifted_walk()
     camera = CameraSpec(focal_px=FOCAL)
     tracked = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
     monkeypatch.setattr(refine, "TRACKED_CUE", refine.EXACT_2D_CUE)
@@ -225,17 +233,8 @@ def test_tracked_2d_takes_the_model_joint_depths(monkeypatch):
     """The same tracked walk as above: the model's depths of the joints behind the pelvis (its
     3D, scaled to the solve's body) as a prior of their own bring the solve nearer the truth
     than the bones' relative depths alone."""
-    from scipy.ndimage import gaussian_filter1d
     from core.skeleton import refine
-    tracks, truth = _walk_facing()
-    rng = np.random.default_rng(11)
-    torso = float(np.median(np.linalg.norm(tracks.xy[:, JOINT_INDEX["neck"]]
-                                           - tracks.xy[:, JOINT_INDEX["pelvis"]], axis=1)))
-    drift = gaussian_filter1d(rng.normal(0.0, 1.0, tracks.xy.shape), 3.0, axis=0)
-    drift *= 0.044 * torso / drift.std()
-    noisy = Tracks(tracks.image_size, tracks.fps, tracks.frames, tracks.xy + drift,
-                   tracks.confidence, model_presence=np.ones(len(truth)),
-                   model_xyz=_noisy_cue(truth, np.random.default_rng(7)), point_error=0.044)
+    noisy, truth = _drifted_walk()
     camera = CameraSpec(focal_px=FOCAL)
     joints = score_3d(solve(noisy, camera=camera, height_m=1.75).xyz, truth)
     monkeypatch.setattr(refine, "TRACKED_CUE", refine.TRACKED_CUE[:3] + (None,))
