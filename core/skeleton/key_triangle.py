@@ -177,8 +177,8 @@ def choose_body_turn(keys, unary, xy, confidence, *, fps, torso_axes=None, cue=N
     Viterbi (core.skeleton.depth_choice) with, per candidate, an upright body (UPRIGHT_WEIGHT), the
     limbs' 2D bends (limb_facing_cost, FACING_WEIGHT) and, with ``torso_axes`` (F, 3, 3), the
     turn away from them (TORSO_WEIGHT); between frames the second difference of the body's
-    axes (TURN_SIGMA_RAD_PER_S2 at ``fps`` frames per second, robust from TURN_ROBUST of it). xy (F, 16, 2) px, confidence
-    (F, 16); cue: None or a core.skeleton.model_depth.ModelCue, whose torso cue costs each candidate
+    axes (TURN_SIGMA_RAD_PER_S2 at ``fps`` frames per second, robust from TURN_ROBUST of it).
+    xy (F, 16, 2) px, confidence (F, 16); cue: None or a core.skeleton.model_depth.ModelCue, whose torso cue costs each candidate
     (core.skeleton.model_depth.torso_cue_cost, TORSO_CUE_WEIGHT).
     """
     unary = unary.copy()

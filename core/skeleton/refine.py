@@ -385,14 +385,13 @@ class ClipProblem:
         values += [ones, -2.0 * ones, ones]
         if self.knee_hinge:
             values.append(knee_hinge_residuals(xyz)[1].ravel())
-        if self.cue is not None:
-            derivative = self._cue_terms(xyz)[1].reshape(-1, 3)
-            values += [derivative[:, 0], derivative[:, 1], derivative[:, 2],
-                       -derivative[:, 0], -derivative[:, 1], -derivative[:, 2]]
-        if self.joint_cue is not None:
-            derivative = self._joint_terms(xyz)[1].reshape(-1, 3)
-            values += [derivative[:, 0], derivative[:, 1], derivative[:, 2],
-                       -derivative[:, 0], -derivative[:, 1], -derivative[:, 2]]
+        # the two priors' rows: d/d(first joint) = derivative, d/d(second joint) = -derivative
+        for present, terms in ((self.cue is not None, self._cue_terms),
+                               (self.joint_cue is not None, self._joint_terms)):
+            if present:
+                derivative = terms(xyz)[1].reshape(-1, 3)
+                values += [derivative[:, 0], derivative[:, 1], derivative[:, 2],
+                           -derivative[:, 0], -derivative[:, 1], -derivative[:, 2]]
         if self.free_lengths:
             values.append(np.full(len(_UNIQUE), 1.0 / SIGMA_PROPORTION))
             # d stature / d log_scale_u = sum over bones of u of weight * length
