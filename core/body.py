@@ -14,6 +14,8 @@ outline, so the shoulder and hip joint spacings below are narrower than those ou
 
 import math
 
+import numpy as np
+
 from .errors import VidmocapError
 
 JOINTS = (
@@ -107,6 +109,15 @@ def bone_lengths(height_m=1.75):
         a, b = REST_POSE_UNIT[head], REST_POSE_UNIT[tail]
         out[name] = height_m * math.dist(a, b)
     return out
+
+
+def bone_lengths_over_frames(xyz):
+    """Length of each of the 15 BONES on every frame: (F, 15) float64, in the units of xyz
+    (F, 16, 3)."""
+    xyz = np.asarray(xyz, dtype=np.float64)
+    heads = [JOINT_INDEX[head] for _name, head, _tail in BONES]
+    tails = [JOINT_INDEX[tail] for _name, _head, tail in BONES]
+    return np.linalg.norm(xyz[:, tails] - xyz[:, heads], axis=2)
 
 
 def check_height(height_m):

@@ -21,7 +21,7 @@ its rounding, on arrays in ``JOINTS`` order, so the project can score itself and
 
 import numpy as np
 
-from ..body import BONES, JOINT_INDEX
+from ..body import JOINT_INDEX, bone_lengths_over_frames
 
 ERROR_CAP = 2.0
 PCK10_THRESHOLD = 0.1
@@ -107,13 +107,6 @@ def score_3d(pred_xyz, true_xyz):
             "abs_mpjpe_mm": float(np.linalg.norm(pred_xyz - true_xyz, axis=2).mean() * 1000),
             "accel_mm": float(accel.mean() * 1000),
             "bone_spread_mm": bone_spread_mm(pred_xyz)}
-
-
-def bone_lengths_over_frames(xyz):
-    """Length of each of the 15 BONES on every frame: (F, 15) float64, in the units of xyz (F, 16, 3)."""
-    heads = [JOINT_INDEX[head] for _name, head, _tail in BONES]
-    tails = [JOINT_INDEX[tail] for _name, _head, tail in BONES]
-    return np.linalg.norm(xyz[:, tails] - xyz[:, heads], axis=2)
 
 
 def bone_spread_mm(xyz):

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from ..body import BONES, JOINT_INDEX, JOINTS
+from ..body import BONES, JOINT_INDEX, JOINTS, bone_lengths_over_frames
 
 # the bone ending in each joint (the pelvis: the spine, from the chest), as (joint, parent)
 CUE_BONES = tuple((tail, head) if tail != "chest" else ("pelvis", "chest")
@@ -181,9 +181,7 @@ def group_cue_cost(states, chain, anchors, cue, ray, *, sigma):
 def model_body_size_m(model_xyz):
     """The model's body size: the median over frames of its 15 bones' summed length, m (NaN
     where no frame has them all). model_xyz (F, 16, 3) m."""
-    xyz = np.asarray(model_xyz, dtype=np.float64)
-    total = sum(np.linalg.norm(xyz[:, JOINT_INDEX[tail]] - xyz[:, JOINT_INDEX[head]], axis=1)
-                for _name, head, tail in BONES)
+    total = bone_lengths_over_frames(model_xyz).sum(axis=1)
     total = total[np.isfinite(total)]
     return float(np.median(total)) if total.size else float("nan")
 
